@@ -36,9 +36,25 @@ FORCE_STEP_S = 0.010       # physics steps even on a busy line once it lags this
 DRAIN_QUIET_S = 0.003      # control calls first take in client bytes until the line is this quiet
 DRAIN_MAX_S = 0.020        # ... or for at most this long
 MAX_INPUT = 1 << 16
+ON_TIME_SPIN_S = 0.00015   # with wire timing: wake this early for the reply that ends a transaction, then spin
+WIRE_PHYSICS_LEAD_S = 0.0008   # with wire timing: step physics only while replies are due this far ahead
+PR_SET_TIMERSLACK = 29     # prctl option (Linux): how late the kernel may fire this thread's timers
 
 _SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
            if name.startswith("B") and name[1:].isdigit()}
+
+
+def tighten_timer_slack() -> bool:
+    """Ask Linux to fire this thread's timeouts on time (1 ns slack instead of the default 50 µs).
+
+    A wire-timed reply is due at a computed instant; with the default slack a ``select`` timeout
+    may fire up to 50 µs late, which the client sees as a slower wire. Best effort: False where
+    prctl is unavailable."""
+    try:
+        import ctypes
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 def build_bus(opts: SimOptions) -> SimBus:
@@ -289,16 +305,29 @@ class Server:
         bus = self.bus
         clock = bus.clock
         wait = select.select
+        wire = self.opts.wire_timing
+        if wire:
+            tighten_timer_slack()
         while self.running:
             timeout = IDLE_TICK_S
+            spin_to = 0.0
             if self.outq:
-                timeout = max(0.0, min(timeout, self.outq[0][0] - time.monotonic()))
+                due = self.outq[0][0]
+                timeout = max(0.0, min(timeout, due - time.monotonic()))
+                if wire and len(self.outq) == 1 and timeout < IDLE_TICK_S:
+                    # the last bytes of a transaction: the client waits on them, so wake a little
+                    # early and hand them over at the instant the wire would finish them
+                    spin_to = due
+                    timeout = max(0.0, timeout - ON_TIME_SPIN_S)
             try:
                 # select, not poll: poll rounds its timeout up to whole milliseconds, which would
                 # hold a reply due in 1.57 ms (wire timing) until 2 ms
                 readable = wait(watched, (), (), timeout)[0]
             except InterruptedError:
                 continue
+            if spin_to and not readable:
+                while time.monotonic() < spin_to:
+                    pass
             for fd in readable:
                 if fd == master:
                     self._read_master()
@@ -309,10 +338,24 @@ class Server:
             if not clock.step_mode:
                 now = clock.now()
                 gap = now - bus.t_phys
-                if gap >= MIN_STEP_S and (gap >= FORCE_STEP_S or not idle.poll(0)):
+                if gap >= MIN_STEP_S and (gap >= FORCE_STEP_S or self._quiet_for_physics(idle, now)):
                     bus.advance_to(now)
                     if not idle.poll(0):
                         bus.prerender()
+
+    def _quiet_for_physics(self, idle: Any, now: float) -> bool:
+        """Whether a physics step now delays nobody.
+
+        Without wire timing: when no request is waiting (the client is parsing the last replies).
+        With it, the quiet time is the wire's: replies are queued and the last is due far enough
+        ahead for a step to finish first. An idle line is not quiet there (the client's next packet
+        may be on its way, and a late read would stretch the simulated wire), and steps that run
+        while the client works on the CPU next to us slow it down."""
+        if idle.poll(0):
+            return False
+        if not self.opts.wire_timing:
+            return True
+        return bool(self.outq) and self.outq[-1][0] - now >= WIRE_PHYSICS_LEAD_S
 
     def _read_master(self) -> None:
         try:
