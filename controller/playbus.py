@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import sys
 from dataclasses import dataclass
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any, TextIO
 
 from controller.bus.base import Bus, BusError, ServoInfo, ServoState
@@ -88,7 +88,10 @@ class DryRunBus(Bus):
         self.positions.update(goals)
         self.out.write(self._stamp() + "goal " + " ".join(f"{sid}:{g}" for sid, g in goals.items()) + "\n")
 
-    def read_states(self, ids: Sequence[int], fields: Iterable[object] | None = None) -> dict[int, ServoState]:
+    def read_states(self, ids: Sequence[int], fields: Iterable[object] | None = None,
+                    while_waiting: Callable[[], None] | None = None) -> dict[int, ServoState]:
+        if while_waiting is not None:
+            while_waiting()
         return {sid: ServoState(sid, self.positions[sid]) for sid in ids}
 
     def reboot(self, servo_id: int) -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import abc
 import contextlib
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -151,11 +151,15 @@ class Bus(abc.ABC):
         """Sync-write goal positions (ticks). The caller has already clamped them to limits."""
 
     @abc.abstractmethod
-    def read_states(self, ids: Sequence[int], fields: Iterable[StateField] | None = None) -> dict[int, ServoState]:
+    def read_states(self, ids: Sequence[int], fields: Iterable[StateField] | None = None,
+                    while_waiting: Callable[[], None] | None = None) -> dict[int, ServoState]:
         """Sync-read feedback of ``ids``; raises BusError naming the servo that failed.
 
         ``fields`` (default: all the model has) picks what to read; fields not read are None in the
-        returned states (``position`` is always read).
+        returned states (``position`` is always read). ``while_waiting`` is called once, after the
+        request has gone out and before the replies are taken, so a caller can do work that needs
+        no reply while they are on the wire (its time is not charged to the reply's deadline); a
+        bus without split transactions calls it before reading.
         """
 
     @abc.abstractmethod

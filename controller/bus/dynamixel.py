@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from dynamixel_sdk import PortHandler
@@ -125,12 +125,13 @@ class DynamixelBus(SdkBus):
         return True
 
     # ------------------------------------------------------------------ sync read
-    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int) -> list[tuple[bytes, int]]:
+    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
+                       while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
         if self.fast_read:
-            return self._fast_sync_read(ids, start, length)
+            return self._fast_sync_read(ids, start, length, while_waiting)
         ph, port = self._ph, self._port
         out = self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids), False),
-                                    ids, start, length)
+                                    ids, start, length, while_waiting)
         for sid, (_, error) in zip(ids, out):
             problem = self._command_error(error)
             if problem:
@@ -138,17 +139,21 @@ class DynamixelBus(SdkBus):
                 raise BusError(f"servo {sid}: sync read refused: {problem}", servo_id=sid)
         return out
 
-    def _sync_read_blocks(self, ids: Sequence[int], start: int, length: int) -> tuple[bytes, list[tuple[int, int]]]:
+    def _sync_read_blocks(self, ids: Sequence[int], start: int, length: int,
+                          while_waiting: Callable[[], None] | None = None) -> tuple[bytes, list[tuple[int, int]]]:
         if self.fast_read:
-            return self._fast_sync_read_blocks(ids, start, length)
-        return super()._sync_read_blocks(ids, start, length)
+            return self._fast_sync_read_blocks(ids, start, length, while_waiting)
+        return super()._sync_read_blocks(ids, start, length, while_waiting)
 
-    def _fast_sync_read(self, ids: Sequence[int], start: int, length: int) -> list[tuple[bytes, int]]:
+    def _fast_sync_read(self, ids: Sequence[int], start: int, length: int,
+                        while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
         """One Fast Sync Read, as ``(data, status error)`` per id."""
-        buffer, parts = self._fast_sync_read_blocks(ids, start, length)
+        buffer, parts = self._fast_sync_read_blocks(ids, start, length, while_waiting)
         return [(buffer[offset:offset + length], error) for offset, error in parts]
 
-    def _fast_sync_read_blocks(self, ids: Sequence[int], start: int, length: int) -> tuple[bytes, list[tuple[int, int]]]:
+    def _fast_sync_read_blocks(self, ids: Sequence[int], start: int, length: int,
+                               while_waiting: Callable[[], None] | None = None,
+                               ) -> tuple[bytes, list[tuple[int, int]]]:
         """One Fast Sync Read: a single status packet with every servo's (error, id, data, crc) block;
         returned whole, with the offset of each servo's data in it."""
         ph, port = self._ph, self._port
@@ -158,6 +163,8 @@ class DynamixelBus(SdkBus):
                 result = ph.syncReadTx(port, start, length, list(ids), len(ids), True)
                 packet: list[int] = []
                 if result == rd.COMM_SUCCESS:
+                    if while_waiting is not None:
+                        self._wait_work(while_waiting)
                     packet, result = ph.rx_fast_sync(port, 8 + len(ids) * (4 + length))
             except OSError as err:
                 raise self._port_error(err) from err

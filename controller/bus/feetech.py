@@ -19,7 +19,7 @@ Only the protocol hooks live here; the shared work is in ``serialbus.SdkBus``. F
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import scservo_sdk
@@ -203,10 +203,11 @@ class FeetechBus(SdkBus):
             self.write_register(servo_id, Reg.LOCK, 1)
 
     # ------------------------------------------------------------------ sync read
-    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int) -> list[tuple[bytes, int]]:
+    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
+                       while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
         ph, port = self._ph, self._port
         return self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids)),
-                                     ids, start, length)
+                                     ids, start, length, while_waiting)
 
     # ------------------------------------------------------------------ reboot, torque limit
     def reboot(self, servo_id: int, wait_s: float = 1.0) -> None:

@@ -20,10 +20,12 @@ from __future__ import annotations
 import abc
 import operator
 import os
+import struct
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import serial
@@ -53,6 +55,18 @@ BROADCAST_ID = 0xFE   # the same on both protocols
 
 def _stderr_warn(message: str) -> None:
     print(f"handctl: {message}", file=sys.stderr)
+
+
+@dataclass
+class _GoalPlan:
+    """A precompiled sync write of Goal Position for one fixed list of servos (see ``_goal_plan``)."""
+
+    address: int
+    size: int
+    body: struct.Struct          # id, value per servo
+    lo: tuple[int, ...]
+    hi: tuple[int, ...]
+    flat: list[int]              # ids at even places; values are filled in per write
 
 
 class SdkBus(Bus):
@@ -108,6 +122,7 @@ class SdkBus(Bus):
         self._decoders: dict[frozenset[StateField], dict[int, StateDecoder]] = {}
         self._goal_limits: dict[int, tuple[int, int]] = {}
         self._goal_encoders: dict[int, tuple[Any, ...]] = {}
+        self._goal_plans: dict[tuple[int, ...], _GoalPlan | None] = {}
         self.latency_ms: float | None = None
 
     # ------------------------------------------------------------------ hooks (per vendor)
@@ -125,11 +140,11 @@ class SdkBus(Bus):
     rx_corrupt_code: int = -1
 
     def _read_each_reply(self, send_request: Callable[[], int], ids: Sequence[int], start: int,
-                         length: int) -> list[tuple[bytes, int]]:
+                         length: int, while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
         """A sync read whose replies come one status packet per servo, in request order: send the
-        request (``send_request`` returns the SDK result), then take each servo's reply. The first
-        missing, short or corrupt reply raises BusError naming that servo; ``is_using`` is cleared
-        either way. Returns ``(data, error byte)`` per servo."""
+        request (``send_request`` returns the SDK result), run ``while_waiting``, then take each
+        servo's reply. The first missing, short or corrupt reply raises BusError naming that servo;
+        ``is_using`` is cleared either way. Returns ``(data, error byte)`` per servo."""
         ph, port = self._ph, self._port
         out: list[tuple[bytes, int]] = []
         failed: tuple[int, int | None] | None = None
@@ -140,6 +155,8 @@ class SdkBus(Bus):
                 if result != 0:  # COMM_SUCCESS in both SDKs
                     failed = (result, None)
                 else:
+                    if while_waiting is not None:
+                        self._wait_work(while_waiting)
                     for sid in ids:
                         data, result, error = ph.readRx(port, sid, length)
                         if result != 0:
@@ -165,15 +182,28 @@ class SdkBus(Bus):
     @abc.abstractmethod
     def _identify(self, servo_id: int, model_number: int) -> ServoModel | None: ...
 
+    def _wait_work(self, work: Callable[[], None]) -> None:
+        """Run the caller's ``work`` between a read request and its replies. The reply deadline was
+        set when the request went out; it moves on by the time ``work`` took, so slow work can
+        never turn into a timeout (the bytes wait in the kernel's buffer meanwhile)."""
+        port = self._port
+        t0 = port.getCurrentTime()
+        try:
+            work()
+        finally:
+            port.packet_start_time += port.getCurrentTime() - t0
+
     @abc.abstractmethod
-    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int) -> list[tuple[bytes, int]]:
+    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
+                       while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
         """One sync read; ``(data, status error byte)`` per id in order, or BusError naming the servo."""
 
-    def _sync_read_blocks(self, ids: Sequence[int], start: int, length: int) -> tuple[bytes, list[tuple[int, int]]]:
+    def _sync_read_blocks(self, ids: Sequence[int], start: int, length: int,
+                          while_waiting: Callable[[], None] | None = None) -> tuple[bytes, list[tuple[int, int]]]:
         """One sync read as one buffer: ``(buffer, [(offset of the id's block, status error byte)])``
         in id order, or BusError naming the servo. A driver whose reply is one packet overrides
         this to hand the packet over without cutting it up."""
-        replies = self._sync_read_raw(ids, start, length)
+        replies = self._sync_read_raw(ids, start, length, while_waiting)
         return b"".join(data for data, _ in replies), [(i * length, error) for i, (_, error) in enumerate(replies)]
 
     @abc.abstractmethod
@@ -313,6 +343,7 @@ class SdkBus(Bus):
         self._id_set = frozenset(self.ids)
         self._decoders.clear()
         self._goal_encoders.clear()
+        self._goal_plans.clear()
         return missing
 
     def torque_off_broadcast(self) -> None:
@@ -568,12 +599,32 @@ class SdkBus(Bus):
                 raise ValueError(f"servo {sid}: goal limits {lo}..{hi} are empty")
             checked[sid] = (int(lo), int(hi))
         self._goal_limits = checked
+        self._goal_plans.clear()
 
     def write_goals(self, goals: Mapping[int, int]) -> None:
         """Sync-write goal positions (signed ticks). Nothing is sent if any goal is refused."""
         self._require_open()
         if not goals:
             return
+        ids = tuple(goals)
+        plan = self._goal_plans.get(ids, False)
+        if plan is False:
+            plan = self._goal_plans[ids] = self._goal_plan(ids)
+        if plan is not None:
+            values = list(goals.values())
+            for value, lo, hi in zip(values, plan.lo, plan.hi):
+                if not lo <= value <= hi:
+                    break     # the per-servo path below names the goal and the limit it breaks
+            else:
+                flat = plan.flat.copy()
+                flat[1::2] = values
+                try:
+                    param = plan.body.pack(*flat)
+                except struct.error:
+                    pass      # not an int: the per-servo path raises the TypeError
+                else:
+                    self._send_goals(plan.address, plan.size, param)
+                    return
         encoders = self._goal_encoders
         limits = self._goal_limits
         param: list[int] = []
@@ -592,7 +643,10 @@ class SdkBus(Bus):
             param.append(sid)
             param += word.to_bytes(size, order)
         assert enc is not None
-        address, size = enc[0], enc[6]
+        self._send_goals(enc[0], enc[6], param)
+
+    def _send_goals(self, address: int, size: int, param: list[int] | bytes) -> None:
+        """One sync write of encoded goals (id, value bytes per servo); no reply comes."""
         self.stats.transactions += 1
         port = self._port
         with self._lock:
@@ -607,6 +661,32 @@ class SdkBus(Bus):
                 port.is_using = False
         if result != 0:
             raise self._fail(result, None, "sync write of goal positions")
+
+    def _goal_plan(self, ids: tuple[int, ...]) -> _GoalPlan | None:
+        """How to pack goals for exactly these servos in one ``struct`` call, or None when the
+        per-servo path is needed (sign-magnitude words, mixed addresses or sizes). ``lo``/``hi``
+        are each servo's codec range narrowed by its goal limits."""
+        encs = [self._goal_encoders.get(sid) or self._goal_encoder(sid) for sid in ids]
+        address, size, order = encs[0][0], encs[0][6], encs[0][7]
+        fmt = {1: "b", 2: "h", 4: "i"}.get(size)
+        if fmt is None or any(e[5] is not None or (e[0], e[6], e[7]) != (address, size, order) for e in encs):
+            return None
+        lo, hi = [], []
+        for sid, enc in zip(ids, encs):
+            c_lo, c_hi = enc[2], enc[3]
+            lim = self._goal_limits.get(sid)
+            if lim is not None:
+                c_lo, c_hi = max(c_lo, lim[0]), min(c_hi, lim[1])
+            # struct's signed format takes the two's-complement range; an unsigned codec's upper half
+            # would not fit it, so such servos keep the per-servo path
+            if c_lo < -(1 << (8 * size - 1)) or c_hi >= 1 << (8 * size - 1):
+                return None
+            lo.append(c_lo)
+            hi.append(c_hi)
+        flat: list[int] = [0] * (2 * len(ids))
+        flat[0::2] = ids
+        body = struct.Struct(("<" if order == "little" else ">") + ("B" + fmt) * len(ids))
+        return _GoalPlan(address, size, body, tuple(lo), tuple(hi), flat)
 
     def _goal_encoder(self, servo_id: int) -> tuple[Any, ...]:
         """Goal Position of one servo, precompiled: (address, reg codec, lo, hi, mask, codec or None,
@@ -636,8 +716,10 @@ class SdkBus(Bus):
             self._decoders[key] = decoders
         return decoders
 
-    def read_states(self, ids: Sequence[int], fields: Iterable[StateField] | None = None) -> dict[int, ServoState]:
-        """Sync-read state of ``ids``: BusError (servo id, kind) on any failure, never stale values."""
+    def read_states(self, ids: Sequence[int], fields: Iterable[StateField] | None = None,
+                    while_waiting: Callable[[], None] | None = None) -> dict[int, ServoState]:
+        """Sync-read state of ``ids``: BusError (servo id, kind) on any failure, never stale values.
+        ``while_waiting`` runs once the request is on the wire (see ``Bus.read_states``)."""
         self._require_open()
         if not ids:
             return {}
@@ -649,7 +731,8 @@ class SdkBus(Bus):
             if sid not in decoders:
                 self._model(sid)
         self.stats.transactions += 1
-        buffer, parts = self._sync_read_blocks(ids, first.start, first.length)  # type: ignore[union-attr]
+        buffer, parts = self._sync_read_blocks(ids, first.start, first.length,  # type: ignore[union-attr]
+                                               while_waiting)
         out: dict[int, ServoState] = {}
         for sid, (offset, status) in zip(ids, parts):
             bits = self._alarm_bits(sid, status) if status else 0

@@ -166,6 +166,39 @@ def test_goal_limit_guard_sends_nothing(protocol: str, emulator) -> None:
 
 
 @pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_packed_goals_match_the_per_servo_encoding(protocol: str, emulator) -> None:
+    """The one-struct-call sync write (used where every servo has a plain two's-complement goal) sends
+    the same bytes as the per-servo encoders, at both ends of every range and in between; a limit
+    set later narrows it (the plan is rebuilt)."""
+    import random
+
+    emu = emulator(protocol)
+    with _open(protocol, emu) as bus:
+        sent: list[bytes] = []
+        bus._send_goals = lambda address, size, param: sent.append(bytes(param))
+        ids = tuple(IDS)
+        plan = bus._goal_plan(ids)
+        if protocol == "feetech":
+            assert plan is None          # sign-magnitude goals: always the per-servo path
+        else:
+            assert plan is not None
+        rng = random.Random(7)
+        encs = [bus._goal_encoder(sid) for sid in ids]
+        for _ in range(200):
+            goals = {sid: rng.choice([enc[2], enc[3], rng.randint(enc[2], enc[3])]) for sid, enc in zip(ids, encs)}
+            bus.write_goals(goals)
+            per_servo = b"".join(bytes([sid]) + enc[1].encode_word(g).to_bytes(enc[6], enc[7])
+                                 for (sid, g), enc in zip(goals.items(), encs))
+            assert sent[-1] == per_servo, goals
+        bus.set_goal_limits({2: (1500, 2500)})
+        with pytest.raises(GoalLimitError, match="servo 2: goal 2501"):
+            bus.write_goals({1: 0, 2: 2501, 3: 0})
+        count = len(sent)
+        bus.write_goals({1: 0, 2: 2500, 3: 0})
+        assert len(sent) == count + 1
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
 def test_bad_goals_and_ids_are_refused_before_the_wire(protocol: str, emulator) -> None:
     emu = emulator(protocol)
     with _open(protocol, emu) as bus:
@@ -341,3 +374,26 @@ def test_open_warns_about_a_slow_usb_latency_timer_and_budgets_for_it(emulator, 
         assert advice and "echo 1 | sudo tee" in advice[0]
         bus._port.setPacketTimeout(10)        # the deadline allows the adapter's 2 x 16 ms
         assert bus._port.packet_timeout >= 32.0 + bus.margin_ms
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_work_while_waiting_runs_once_after_the_request_and_never_costs_a_timeout(protocol: str, emulator) -> None:
+    """``read_states(..., while_waiting=f)``: f runs once, after the request went out (the emulator has
+    it, so its replies are on their way) and before the replies are taken; the time f takes is not
+    charged to the reply deadline, so slow work next to a slow servo still gets the reply."""
+    emu = emulator(protocol)
+    with _open(protocol, emu) as bus:
+        bus._port.configure_timing(0.0, 50.0)      # a 50 ms reply budget (the pty margin)
+        emu.inject("late:id=2,ms=60")
+        seen: list[int] = []
+
+        def work() -> None:
+            seen.append(emu.stats()["packets"])
+            time.sleep(0.045)                        # the late reply arrives 15 ms after this ends
+
+        before = emu.stats()["packets"]
+        states = bus.read_states(IDS, fields=[StateField.POSITION], while_waiting=work)
+        assert sorted(states) == IDS
+        assert len(seen) == 1 and seen[0] >= before + 1     # the request was already in
+        with pytest.raises(BusError, match="servo 2"):
+            bus.read_states(IDS, fields=[StateField.POSITION], while_waiting=lambda: None)

@@ -6,7 +6,7 @@ reacts to failures); everything about the real protocols is tested against firmw
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 from controller import yamlio
@@ -52,6 +52,7 @@ class FakeBus(Bus):
         self.writes: list[dict[int, int]] = []
         self.torque_calls: list[tuple[tuple[int, ...], bool]] = []
         self.reads = 0
+        self.waiting = False     # inside a read's while_waiting call
         self.fail_reads: set[int] = set()          # read numbers (1-based) that raise
         self.fail_reads_from: int | None = None   # every read from this number on raises
         self.fail_writes_from: int | None = None
@@ -92,8 +93,15 @@ class FakeBus(Bus):
             if sid not in self.stuck:
                 self.positions[sid] = goal
 
-    def read_states(self, ids: Sequence[int], fields: Iterable[object] | None = None) -> dict[int, ServoState]:
+    def read_states(self, ids: Sequence[int], fields: Iterable[object] | None = None,
+                    while_waiting: Callable[[], None] | None = None) -> dict[int, ServoState]:
         self.reads += 1
+        if while_waiting is not None:
+            self.waiting = True
+            try:
+                while_waiting()
+            finally:
+                self.waiting = False
         if self.on_read is not None:
             self.on_read(self)
         if self.reads in self.fail_reads or (self.fail_reads_from is not None and self.reads >= self.fail_reads_from):
