@@ -57,6 +57,11 @@ class Feedback:
 
 
 class Source(Protocol):
+    """What the loop plays. The loop may call ``target`` ahead of a slot's deadline — in the slack
+    before it, or while a read's replies are on the wire — and sends every result it gets. A source
+    that reacts to feedback sets ``reacts_to_feedback = True``: it is then never sampled inside a
+    read's wait (where only the read before last is known), so it always gets the newest read."""
+
     def target(self, t: float, feedback: Feedback | None) -> Sequence[float] | None:
         """Desired joint angles (deg, CHANNELS order, constrained) at loop time ``t``; None when done."""
 
@@ -297,6 +302,7 @@ class RealtimeLoop:
                 self._after_error(source, err)
             if self._torque_on:
                 self._exit_action()
+            self._digest()   # last_feedback is the last read, whichever path ended the run
         finally:
             if gc_was_enabled:
                 gc.enable()
@@ -375,6 +381,11 @@ class RealtimeLoop:
         self._reboots = 0
         self._last_goals: dict[int, int] = {}
         self._fresh_feedback: Feedback | None = None
+        self._undigested: tuple[Mapping[int, ServoState], float] | None = None  # judged, not yet Feedback
+        self._prefetched: tuple[float, Any] | None = None   # (motion time, source result or its exception)
+        self._ahead_due = 0.0        # deadline of the slot the current read's wait may prepare
+        self._waited = False         # this tick's wait work already ran (a retried read skips it)
+        self._source: Source | None = None
         self._command: list[float] = [0.0] * N_JOINTS
         self.notes = []
 
@@ -434,6 +445,7 @@ class RealtimeLoop:
         tolerance = cfg.tolerance_s
         k_fb = cfg.feedback_every
         starts, lateness, work = self._starts, self._lateness, self._work
+        self._source = source
         slot, due = (self.sched.slot, self.sched.deadline(self.sched.slot)) if not starts else self.sched.next(self._idle)
         prev_slot = slot - 1
         while True:
@@ -441,6 +453,7 @@ class RealtimeLoop:
             dt = (slot - prev_slot) * period
             prev_slot = slot
             t = due - self._t_motion0
+            self._sample_t = t
 
             request = self._stop_request
             if request is not None and self._phase in ("startup", "run"):
@@ -451,6 +464,7 @@ class RealtimeLoop:
             target = self._target(source, t, due)
             if target is None:
                 return   # the run is over; this slot did no work and is not counted
+            t = self._sample_t   # the motion time the target was sampled at (see _target)
             late = start - due
             starts.append(start)
             lateness.append(late)
@@ -466,13 +480,14 @@ class RealtimeLoop:
             ok = self._write(goals, budget)
             presents = None
             if ok and slot % k_fb == 0 and not self._blind:
+                self._ahead_due = due + period
+                self._waited = False
                 states = self._read(budget)
                 if states is not None:
-                    fb = self._feedback(states, t)
-                    self._fresh_feedback = fb
-                    self.last_feedback = fb
-                    presents = [states[sid].position if sid in states else "" for sid in self.ids]
+                    # safety first, on the critical path; the Feedback is built off it (_digest)
                     self._judge(clock.now(), states)
+                    self._undigested = (states, t)
+                    presents = [states[sid].position if sid in states else "" for sid in self.ids]
                 else:
                     ok = False
             if ok:
@@ -490,8 +505,17 @@ class RealtimeLoop:
                 return self._ramp.sample(ramp_t)
             self._phase = phase = "run"
         if phase == "run":
-            fb, self._fresh_feedback = self._fresh_feedback, None
-            target = self._checked(source.target(t, fb))
+            ahead, self._prefetched = self._prefetched, None
+            if ahead is not None:
+                # Sampled ahead (in the wait for a read's replies or in the slack before this
+                # deadline); used even when the slot it was meant for was skipped, so a source sees
+                # every one of its results sent. The tick reports the time it was sampled at.
+                self._sample_t, raw = ahead
+                if isinstance(raw, Exception):
+                    raise raw
+            else:
+                raw = self._sample(source, t)
+            target = self._checked(raw)
             if target is not None:
                 return target
             if self.safety.config.on_finish == "stay":
@@ -508,8 +532,50 @@ class RealtimeLoop:
             return target
         return None
 
+    def _sample(self, source: Source, t: float) -> Sequence[float] | None:
+        """The source's target at motion time ``t``, given the freshest feedback not yet handed over."""
+        self._digest()
+        fb, self._fresh_feedback = self._fresh_feedback, None
+        return source.target(t, fb)
+
+    def _digest(self) -> None:
+        """Turn the last judged read into the Feedback the source and callers see (joint angles from
+        the routing: tens of µs, so it is done off the write-to-write path when there is a wait)."""
+        pending, self._undigested = self._undigested, None
+        if pending is not None:
+            fb = self._feedback(*pending)
+            self._fresh_feedback = fb
+            self.last_feedback = fb
+
+    def _prefetch(self, due: float) -> None:
+        """Sample the source for the slot at ``due`` now, while the loop would otherwise wait.
+
+        An exception is kept and raised when the slot uses the sample, where it would have been
+        raised anyway; only plain playback ("run") is sampled ahead."""
+        source = self._source
+        if self._phase != "run" or self._prefetched is not None or source is None or self._stop_request:
+            return
+        t = due - self._t_motion0
+        try:
+            raw: Any = self._sample(source, t)
+        except Exception as err:   # noqa: BLE001 — re-raised in the tick that uses it
+            raw = err
+        self._prefetched = (t, raw)
+
+    def _while_waiting(self) -> None:
+        """Work that needs no reply, done while a read's replies are on the wire: the Feedback of the
+        previous read and the next slot's sample. Once per tick, however often the read is retried."""
+        if self._waited:
+            return
+        self._waited = True
+        if getattr(self._source, "reacts_to_feedback", False):
+            return   # sampled after this read instead (in the slack, or at the deadline)
+        self._digest()
+        self._prefetch(self._ahead_due)
+
     def _begin_stop(self, reason: str, fault: Stop | None) -> None:
         """Switch to the ramp to rest (or end now for hold/dead faults)."""
+        self._prefetched = None
         if fault is not None:
             self._fault = fault
         if reason in ("interrupted", "terminated", "stopped", "finished"):
@@ -549,8 +615,9 @@ class RealtimeLoop:
         return ok
 
     def _read(self, budget: float) -> dict[int, ServoState] | None:
-        ok, states = self._attempt(lambda: self.bus.read_states(self.ids, self.config.read_fields), budget,
-                                   writing=False)
+        ok, states = self._attempt(lambda: self.bus.read_states(self.ids, self.config.read_fields,
+                                                                while_waiting=self._while_waiting),
+                                   budget, writing=False)
         if ok:
             self._reads += 1
         return states
@@ -663,6 +730,9 @@ class RealtimeLoop:
     def _idle(self, due: float) -> None:
         clock = self.clock
         margin = self.config.spin_s + 0.0004
+        if self._prefetched is None and clock.now() + margin < due:
+            self._digest()
+            self._prefetch(due)   # at the deadline only slew, mapping and the write remain
         rec = self.recorder
         if rec is not None:
             while rec.pending and clock.now() + margin < due:

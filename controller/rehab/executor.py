@@ -111,6 +111,8 @@ def _r(x: float, nd: int = 2) -> float:
 class SessionSource:
     """The loop's source for a session; see the module docstring."""
 
+    reacts_to_feedback = True    # reverse-on-load: always sampled with the newest read (see loop.Source)
+
     def __init__(self, plan: Plan, emit: Callable[[Event], None], reversal: ReversalSettings | None = None,
                  controls: Controls | None = None, start_rep: int = 0, elapsed_offset_s: float = 0.0,
                  wall: Callable[[], float] = time.time, status: Callable[[Progress], None] | None = None,

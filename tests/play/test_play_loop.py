@@ -186,6 +186,115 @@ def test_a_source_returning_garbage_stops_safely_and_raises():
     assert bus.last_torque is False
 
 
+# -- sampling ahead ----------------------------------------------------------------------------------
+class _WaitWatchingSource(ListSource):
+    """Notes, per call, whether the loop called it from inside a read's wait for replies."""
+
+    def __init__(self, bus, fn, duration):
+        super().__init__(fn, duration)
+        self.bus = bus
+        self.inside_wait: list[bool] = []
+
+    def target(self, t, feedback):
+        self.inside_wait.append(self.bus.waiting)
+        return super().target(t, feedback)
+
+
+def test_the_next_sample_is_taken_while_the_replies_are_on_the_wire():
+    bus = FakeBus(shipped_mapping())
+    loop, _, _ = make_loop(bus, clock=VirtualClock(work_s=0.004))   # no slack before deadlines
+    source = _WaitWatchingSource(bus, flex, 0.5)
+    result = loop.run(source)
+    assert result.stop_reason == "finished"
+    run_calls = source.inside_wait[1:]            # the first call is the startup's
+    assert sum(run_calls) >= 0.8 * len(run_calls)
+    times = [t for t, _ in source.calls[1:]]
+    assert times == sorted(times) and len(times) == len(set(times))
+
+
+def test_a_source_that_reacts_to_feedback_gets_every_read_as_soon_as_it_is_in():
+    bus = FakeBus(shipped_mapping())
+    loop, _, _ = make_loop(bus, clock=VirtualClock(work_s=0.004))   # no slack: only the wait is free
+
+    class Reacting(_WaitWatchingSource):
+        reacts_to_feedback = True
+
+    source = Reacting(bus, flex, 0.5)
+    loop.run(source)
+    assert not any(source.inside_wait[1:])
+    calls = source.calls[1:]
+    # every call after the first gets the read of the tick just before it
+    for (t_prev, _), (t, fb) in zip(calls, calls[1:]):
+        if t <= 0.5:
+            assert fb is not None and fb.t == pytest.approx(t_prev), (t, fb and fb.t)
+
+
+def test_with_slack_the_sample_is_taken_before_the_deadline():
+    clock = VirtualClock()
+    bus = FakeBus(shipped_mapping())
+    loop, _, _ = make_loop(bus, clock=clock, feedback_every=1000)  # (nearly) writes only
+    called_at: list[tuple[float, float]] = []
+
+    class Source(ListSource):
+        def target(self, t, feedback):
+            called_at.append((clock.t, t))
+            return super().target(t, feedback)
+
+    loop.run(Source(flex, 0.3))
+    run_calls = called_at[1:]
+    early = [now < loop._t_motion0 + t - 1e-12 for now, t in run_calls]
+    assert sum(early) >= len(early) - 2   # all but the first run tick, sampled in the slack before it
+    times = [t for _, t in run_calls]
+    assert all(b - a == pytest.approx(0.01) for a, b in zip(times, times[1:]))
+
+
+def test_every_sample_is_sent_and_recorded_at_its_own_time_across_skipped_slots(tmp_path):
+    m = shipped_mapping()
+    clock = VirtualClock(work_s=0.0)
+    bus = FakeBus(m)
+    reads = {"n": 0}
+
+    def on_read(b):
+        reads["n"] += 1
+        if reads["n"] in (30, 31, 60):
+            clock.t += 0.025    # the bus hangs for 2.5 periods: slots are skipped
+
+    bus.on_read = on_read
+    hand = FakeHand()
+    path = tmp_path / "rec.csv"
+    rec = Recorder(path, m.ids, hand.kinematics.u_from_theta_tick)
+    loop, _, _ = make_loop(bus, clock=clock, recorder=rec, hand=hand)
+    source = ListSource(flex, 0.8)
+    result = loop.run(source)
+    assert result.stats["skipped_ticks"] >= 3
+    sampled = [t for t, _ in source.calls[1:] if t <= 0.8]
+    rows = list(csv.reader(path.open()))[1:]
+    recorded = [float(r[0]) for r in rows]
+    in_run = [t for t in recorded if 0.0 <= t <= 0.8 + 1e-9]
+    ramp_rows = len(recorded) - len(in_run)
+    assert in_run[:len(sampled)] == pytest.approx(sampled)   # each result was sent, at its own time
+    assert ramp_rows >= 0
+    deg = list(csv.reader(path.open()))[0].index("index.mcp.deg")
+    for r in rows:
+        t = float(r[0])
+        if 0.0 <= t <= 0.8:
+            assert float(r[deg]) == pytest.approx(min(60.0, 60.0 * t))
+
+
+def test_a_source_failing_while_sampled_ahead_stops_safely_and_raises():
+    bus = FakeBus(shipped_mapping())
+    loop, _, _ = make_loop(bus, clock=VirtualClock(work_s=0.004))
+
+    def boom(t):
+        if t > 0.2:
+            raise RuntimeError("the source broke")
+        return flex(t)
+
+    with pytest.raises(RuntimeError, match="the source broke"):
+        loop.run(ListSource(boom, 1.0))
+    assert bus.last_torque is False and bus.waiting is False
+
+
 # -- bus faults ------------------------------------------------------------------------------------------
 def test_transient_read_failures_are_retried_and_survived():
     bus = FakeBus(shipped_mapping())
