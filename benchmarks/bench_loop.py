@@ -22,6 +22,8 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import StealMeter, describe  # noqa: E402
 
 MET_TARGET = 0.995
 P99_ERROR_BUDGET_US = 500.0
@@ -40,7 +42,7 @@ class TimedSource:
 
 def run_loop(bus: Any, setup: Any, rate: float, seconds: float, feedback_every: int = 1,
              read_fields: Any = "default", gesture: str = "three.yaml", rt: bool = False) -> dict[str, Any]:
-    """One loop run on ``bus``; returns its stats dict."""
+    """One loop run on ``bus``; returns its stats dict, with the run's CPU steal share added ("steal")."""
     from controller.loop import LoopConfig, MotionSource, RealtimeLoop
     from controller.motion import load_motion
     from controller.pose import Pose
@@ -55,7 +57,10 @@ def run_loop(bus: Any, setup: Any, rate: float, seconds: float, feedback_every: 
     setup.safety.at_exit = "hold"
     setup.safety.startup_speed_dps = 300.0
     loop = RealtimeLoop(hand, bus, setup.mapping, LoopConfig(**kwargs), safety=setup.safety_policy())
-    return loop.run(source).stats
+    meter = StealMeter().start()
+    stats = dict(loop.run(source).stats)
+    stats["steal"] = meter.share()
+    return stats
 
 
 def open_emulated(protocol: str = "dynamixel", wire_timing: bool = False, baud: int = 1_000_000,
@@ -111,12 +116,12 @@ def row(label: str, stats: dict[str, Any]) -> str:
     return (f"{label:<14} {s['target_hz']:7.0f} {s['achieved_hz']:9.1f} {s['achieved_hz'] / s['target_hz']:6.3f} "
             f"{100 * s['deadlines_met_fraction']:8.2f}% {s['period_error_us']['p50']:8.1f} "
             f"{s['period_error_us']['p99']:8.1f} {s['period_error_us']['p99'] / P99_ERROR_BUDGET_US:6.2f} "
-            f"{s['tick_work_us']['p50']:8.0f} {s['tick_work_us']['p99']:8.0f} {s['bus_errors']:5d}  "
-            f"{'meets' if verdict(s) else 'misses'}")
+            f"{s['tick_work_us']['p50']:8.0f} {s['tick_work_us']['p99']:8.0f} {s['bus_errors']:5d} "
+            f"{100 * (s.get('steal') or 0.0):5.1f}%  {'meets' if verdict(s) else 'misses'}")
 
 
 HEADER = (f"{'run':<14} {'target':>7} {'achieved':>9} {'ratio':>6} {'met':>9} {'err p50':>8} {'err p99':>8} "
-          f"{'/0.5ms':>6} {'work p50':>8} {'work p99':>8} {'errs':>5}  verdict\n"
+          f"{'/0.5ms':>6} {'work p50':>8} {'work p99':>8} {'errs':>5} {'steal':>6}  verdict\n"
           f"{'':<14} {'Hz':>7} {'Hz':>9} {'':>6} {'':>9} {'us':>8} {'us':>8} {'':>6} {'us':>8} {'us':>8}")
 
 
@@ -136,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     emu, bus, setup = open_emulated(args.protocol, pin=args.pin, rt=args.rt)
     try:
         print(f"bench_loop: {args.protocol}, 15 servos, sync-write + sync-read (position, load, temperature) every "
-              f"tick, against firmware_sim on {emu.port}; load average {os.getloadavg()[0]:.2f} on "
+              f"tick, against firmware_sim on {emu.port}; {describe()} on "
               f"{os.cpu_count()} CPUs{', pinned' if args.pin else ''}")
         print(f"targets: >= {100 * MET_TARGET:.1f}% of deadlines met, p99 period error <= {P99_ERROR_BUDGET_US:.0f} us")
         print(HEADER)

@@ -46,11 +46,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_loop import close_emulated, open_emulated, run_loop  # noqa: E402
+from machine import StealMeter, describe  # noqa: E402
 
 TARGET_RATIO = 0.90
 KEEPS_SCHEDULE = 0.995     # achieved / target for "the loop keeps its schedule"
 SEARCH_STEP = 0.025        # of the limit
-SEARCH_FLOOR = 0.70        # stop searching below this share of the limit
+SEARCH_FLOOR = 0.50        # stop searching below this share of the limit
 
 
 def packet_bytes(protocol: str, n: int, fast: bool) -> dict[str, int]:
@@ -76,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--protocol", choices=("dynamixel", "feetech"), default="dynamixel")
     ap.add_argument("--pin", action="store_true", help="pin the emulator and the loop to different CPUs")
     ap.add_argument("--rt", action="store_true", help="SCHED_FIFO for the loop and the emulator (noted if refused)")
+    ap.add_argument("--verbose", action="store_true", help="print every step of the sustained-rate search")
     args = ap.parse_args(argv)
 
     emu, bus, setup = open_emulated(args.protocol, wire_timing=True, baud=args.baud, pin=args.pin, rt=args.rt)
@@ -90,13 +92,15 @@ def main(argv: list[str] | None = None) -> int:
         ]
         print(f"bench_wire: {args.protocol} at {args.baud} baud, {n} servos, Return Delay 0, "
               f"{'fast ' if fast else ''}sync read of Present Position; firmware_sim wire timing; "
-              f"load average {os.getloadavg()[0]:.2f}")
+              f"{describe()}")
         print(f"packets: sync write {sizes['write']} B, sync read request + replies {sizes['read']} B")
         print(f"{'pattern':<24} {'B/tick':>7} {'limit Hz':>9} {'at limit':>9} {'ratio':>6} "
-              f"{'sustained':>9} {'ratio':>6} {'missed':>7}  verdict (sustained >= {TARGET_RATIO:.0%})")
+              f"{'sustained':>9} {'ratio':>6} {'missed':>7} {'steal':>6}  verdict (sustained >= {TARGET_RATIO:.0%})")
         ok = True
+        whole = StealMeter().start()
         for name, per_tick, every in patterns:
             limit = wire_limit_hz(args.baud, per_tick)
+            steal = StealMeter().start()
 
             def run(rate: float, seconds: float) -> dict:
                 return run_loop(bus, setup, rate, seconds, feedback_every=every,
@@ -109,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
             while sustained is None and share - SEARCH_STEP >= SEARCH_FLOOR - 1e-9:
                 share -= SEARCH_STEP
                 stats = run(share * limit, args.step_seconds)
+                if args.verbose:
+                    print(f"  {name}: target {share:.3f} of the limit -> achieved "
+                          f"{stats['achieved_hz'] / (share * limit):.4f} of the target, "
+                          f"tick work p50 {stats['tick_work_us']['p50']:.0f} us p99 {stats['tick_work_us']['p99']:.0f} us")
                 if stats["achieved_hz"] >= KEEPS_SCHEDULE * share * limit:
                     sustained = stats
             s_hz = sustained["achieved_hz"] if sustained is not None else 0.0
@@ -116,11 +124,13 @@ def main(argv: list[str] | None = None) -> int:
             ok &= ratio >= TARGET_RATIO
             print(f"{name:<24} {per_tick:7.1f} {limit:9.1f} {at_limit['achieved_hz']:9.1f} "
                   f"{at_limit['achieved_hz'] / limit:6.3f} "
-                  f"{s_hz:9.1f} {ratio:6.3f} {(sustained or at_limit)['missed_deadlines']:7d}  "
+                  f"{s_hz:9.1f} {ratio:6.3f} {(sustained or at_limit)['missed_deadlines']:7d} "
+                  f"{100 * (steal.share() or 0.0):5.1f}%  "
                   f"{'meets' if ratio >= TARGET_RATIO else 'misses'}"
                   f"{'' if sustained is not None else f' (no rate >= {SEARCH_FLOOR:.0%} of the limit kept its schedule)'}",
                   flush=True)
         print("all patterns meet the target" if ok else "some pattern misses the target on this machine now")
+        print(f"during the run: {describe(whole)} (steal: CPU time the hypervisor gave to other guests)")
     finally:
         close_emulated(emu, bus)
     return 0
