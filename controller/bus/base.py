@@ -123,6 +123,15 @@ def live_buses() -> list[Bus]:
     return list(_LIVE_BUSES.values())
 
 
+@dataclass(frozen=True)
+class PreparedGoals:
+    """A sync write of goals made ready ahead of time (``Bus.prepare_goals``); ``wire`` is what the
+    driver will send (its encoded packet), None where it encodes at send time."""
+
+    goals: dict[int, int]
+    wire: object = None
+
+
 class Bus(abc.ABC):
     """A half-duplex servo bus with a fixed set of servo ids."""
 
@@ -149,6 +158,17 @@ class Bus(abc.ABC):
     @abc.abstractmethod
     def write_goals(self, goals: Mapping[int, int]) -> None:
         """Sync-write goal positions (ticks). The caller has already clamped them to limits."""
+
+    def prepare_goals(self, goals: Mapping[int, int]) -> PreparedGoals:
+        """Check and encode a sync write of goal positions now, to send later with ``write_prepared``
+        (the loop prepares the next goals while a read's replies are on the wire). Raises what
+        ``write_goals`` would raise for the same goals. A bus that encodes at send time keeps the
+        goals as they are."""
+        return PreparedGoals(dict(goals))
+
+    def write_prepared(self, prepared: PreparedGoals) -> None:
+        """Send goals from ``prepare_goals`` (same effect as ``write_goals`` with them)."""
+        self.write_goals(prepared.goals)
 
     @abc.abstractmethod
     def read_states(self, ids: Sequence[int], fields: Iterable[StateField] | None = None,

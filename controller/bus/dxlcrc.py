@@ -133,19 +133,31 @@ class PrebuiltPacketHandler(FastCrcPacketHandler):
             port.setPacketTimeout((11 + data_length) * param_length)
         return result
 
-    def syncWriteTxOnly(self, port, start_address, data_length, param, param_length):  # type: ignore[no-untyped-def]  # noqa: N802
-        body = bytes(param[:param_length])
-        n = param_length + 7
+    def build_sync_write(self, start_address: int, data_length: int, param: Sequence[int] | bytes) -> bytes | None:
+        """The whole sync-write packet (header, parameters, CRC), or None where the SDK's own
+        assembly is needed (byte stuffing, a packet over its limit)."""
+        body = bytes(param)
+        n = len(body) + 7
         head = _SYNC_WRITE_HEAD + struct.pack("<HBHH", n, 0x83, start_address, data_length)
-        if param_length + 14 > _TX_MAX or _STUFF in head[5:] + body or len(body) != param_length:
-            return super().syncWriteTxOnly(port, start_address, data_length, param, param_length)
+        if len(body) + 14 > _TX_MAX or _STUFF in head[5:] + body:
+            return None
+        packet = head + body
+        return packet + struct.pack("<H", crc16(packet))
+
+    def send_broadcast(self, port, packet: bytes) -> int:  # type: ignore[no-untyped-def]
+        """Write a finished packet that gets no reply (the SDK's txPacket steps; ``is_using`` released)."""
         if port.is_using:
             return _PORT_BUSY
-        packet = head + body
-        packet += struct.pack("<H", crc16(packet))
-        result = self._send(port, packet)
-        port.is_using = False
-        return result
+        try:
+            return self._send(port, packet)
+        finally:
+            port.is_using = False
+
+    def syncWriteTxOnly(self, port, start_address, data_length, param, param_length):  # type: ignore[no-untyped-def]  # noqa: N802
+        packet = self.build_sync_write(start_address, data_length, param[:param_length])
+        if packet is None or len(param) < param_length:   # short parameters: the SDK's own error
+            return super().syncWriteTxOnly(port, start_address, data_length, param, param_length)
+        return self.send_broadcast(port, packet)
 
     def rx_fast_sync(self, port, expected: int):  # type: ignore[no-untyped-def]
         """The status packet of a Fast Sync Read whose length (``expected`` bytes) the request fixed.

@@ -36,6 +36,7 @@ from controller.bus.base import (
     BusError,
     BusStats,
     GoalLimitError,
+    PreparedGoals,
     ServoInfo,
     ServoState,
     StateField,
@@ -123,6 +124,7 @@ class SdkBus(Bus):
         self._goal_limits: dict[int, tuple[int, int]] = {}
         self._goal_encoders: dict[int, tuple[Any, ...]] = {}
         self._goal_plans: dict[tuple[int, ...], _GoalPlan | None] = {}
+        self._goal_generation = 0   # bumped when goal limits or servos change (prepared goals go stale)
         self.latency_ms: float | None = None
 
     # ------------------------------------------------------------------ hooks (per vendor)
@@ -344,6 +346,7 @@ class SdkBus(Bus):
         self._decoders.clear()
         self._goal_encoders.clear()
         self._goal_plans.clear()
+        self._goal_generation += 1
         return missing
 
     def torque_off_broadcast(self) -> None:
@@ -600,12 +603,54 @@ class SdkBus(Bus):
             checked[sid] = (int(lo), int(hi))
         self._goal_limits = checked
         self._goal_plans.clear()
+        self._goal_generation += 1
 
     def write_goals(self, goals: Mapping[int, int]) -> None:
         """Sync-write goal positions (signed ticks). Nothing is sent if any goal is refused."""
         self._require_open()
         if not goals:
             return
+        self._send_goals(*self._encode_goals(goals))
+
+    def prepare_goals(self, goals: Mapping[int, int]) -> PreparedGoals:
+        """Goals checked and encoded now (the whole packet, CRC included, where the packet handler
+        builds one); ``write_prepared`` then only writes it. Tied to the goal limits and servos of
+        this moment: if either changes before the send, the goals are encoded again."""
+        self._require_open()
+        goals = dict(goals)
+        if not goals:
+            return PreparedGoals(goals)
+        address, size, param = self._encode_goals(goals)
+        build = getattr(self._ph, "build_sync_write", None)
+        packet = build(address, size, param) if build is not None else None
+        return PreparedGoals(goals, (self._goal_generation, address, size, param, packet))
+
+    def write_prepared(self, prepared: PreparedGoals) -> None:
+        wire = prepared.wire
+        if not isinstance(wire, tuple) or wire[0] != self._goal_generation:
+            self.write_goals(prepared.goals)   # limits or servos changed since (or nothing to send)
+            return
+        _, address, size, param, packet = wire
+        if packet is None:
+            self._send_goals(address, size, param)
+            return
+        self.stats.transactions += 1
+        port = self._port
+        with self._lock:
+            port.is_using = False
+            port.keep_input = True   # no reply comes; the next read discards stale input itself
+            try:
+                result = self._ph.send_broadcast(port, packet)
+            except OSError as err:
+                raise self._port_error(err) from err
+            finally:
+                port.keep_input = False
+                port.is_using = False
+        if result != 0:
+            raise self._fail(result, None, "sync write of goal positions")
+
+    def _encode_goals(self, goals: Mapping[int, int]) -> tuple[int, int, list[int] | bytes]:
+        """(address, size, sync-write parameters) for ``goals``; the errors ``write_goals`` documents."""
         ids = tuple(goals)
         plan = self._goal_plans.get(ids, False)
         if plan is False:
@@ -619,12 +664,9 @@ class SdkBus(Bus):
                 flat = plan.flat.copy()
                 flat[1::2] = values
                 try:
-                    param = plan.body.pack(*flat)
+                    return plan.address, plan.size, plan.body.pack(*flat)
                 except struct.error:
                     pass      # not an int: the per-servo path raises the TypeError
-                else:
-                    self._send_goals(plan.address, plan.size, param)
-                    return
         encoders = self._goal_encoders
         limits = self._goal_limits
         param: list[int] = []
@@ -643,7 +685,7 @@ class SdkBus(Bus):
             param.append(sid)
             param += word.to_bytes(size, order)
         assert enc is not None
-        self._send_goals(enc[0], enc[6], param)
+        return enc[0], enc[6], param
 
     def _send_goals(self, address: int, size: int, param: list[int] | bytes) -> None:
         """One sync write of encoded goals (id, value bytes per servo); no reply comes."""

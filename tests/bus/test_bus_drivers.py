@@ -397,3 +397,24 @@ def test_work_while_waiting_runs_once_after_the_request_and_never_costs_a_timeou
         assert len(seen) == 1 and seen[0] >= before + 1     # the request was already in
         with pytest.raises(BusError, match="servo 2"):
             bus.read_states(IDS, fields=[StateField.POSITION], while_waiting=lambda: None)
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_prepared_goals_are_checked_when_prepared_and_again_if_limits_change(protocol: str, emulator) -> None:
+    emu = emulator(protocol)
+    with _open(protocol, emu) as bus:
+        bus.set_goal_limits({1: (1000, 3000), 2: (1000, 3000), 3: (1000, 3000)})
+        with pytest.raises(GoalLimitError, match="servo 2: goal 3001"):
+            bus.prepare_goals({1: 2000, 2: 3001, 3: 2000})
+        prepared = bus.prepare_goals({1: 2100, 2: 2200, 3: 2300})
+        if protocol == "dynamixel":
+            assert isinstance(prepared.wire[-1], bytes)      # the whole packet, CRC included
+        before = bus.stats.transactions
+        bus.write_prepared(prepared)
+        assert bus.stats.transactions == before + 1
+        assert [_settled(bus, emu).servo(i)["goal_position"] for i in IDS] == [2100, 2200, 2300]
+        stale = bus.prepare_goals({1: 2500, 2: 2500, 3: 2500})
+        bus.set_goal_limits({1: (1000, 2400)})               # narrowed after the goals were prepared
+        with pytest.raises(GoalLimitError, match="servo 1: goal 2500"):
+            bus.write_prepared(stale)
+        assert [_settled(bus, emu).servo(i)["goal_position"] for i in IDS] == [2100, 2200, 2300]
