@@ -29,7 +29,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from controller.bus.base import Bus, BusError, ServoState, StateField
+from controller.bus.base import Bus, BusError, PreparedGoals, ServoState, StateField
 from controller.errors import BusFault
 from controller.mapping import TendonMapping
 from controller.names import CHANNELS
@@ -103,6 +103,21 @@ class MotionSource:
         return list(theta)
 
 
+@dataclass
+class _Prepared:
+    """The next slot's command, built ahead from the sample taken for it (``_prepare``)."""
+
+    t: float                         # motion time of the sample
+    dt: float                        # the slew step it assumed (one period)
+    target: list[float]
+    command: list[float]
+    goals: list[int]
+    moved: int                       # goals the clamp moved
+    wire: PreparedGoals
+    base_command: list[float]        # the command it stepped from (identity: nothing reset it since)
+    slew_undo: tuple[list[float], int]
+
+
 # -- configuration and results -------------------------------------------------------------------
 @dataclass
 class LoopConfig:
@@ -116,6 +131,7 @@ class LoopConfig:
     cpu: int | None = None           # CPU to pin to with rt (default: the last one)
     handle_signals: bool = True      # SIGINT/SIGTERM → ramp to rest (main thread only)
     startup_timeout_s: float = 1.0   # the first read of present positions must succeed within this
+    prepare_ahead: bool = True       # build the next command and its packet ahead of its deadline (see _prepare)
     # what each feedback read asks for: position for the estimate and tracking, load and temperature
     # for the safety policy (error bits come with every status reply); None = everything the model has
     read_fields: tuple[StateField, ...] | None = (StateField.POSITION, StateField.LOAD, StateField.TEMPERATURE)
@@ -164,12 +180,16 @@ class LimitGuard:
         self.limits = {sid: (mapping.min_ticks[i], mapping.max_ticks[i]) for i, sid in enumerate(mapping.ids)}
 
     def write_goals(self, goals: Mapping[int, int]) -> None:
+        self.check(goals)
+        self.bus.write_goals(goals)
+
+    def check(self, goals: Mapping[int, int]) -> None:
+        """LimitViolation if any goal is outside its servo's calibrated limits."""
         limits = self.limits
         for sid, goal in goals.items():
             lo, hi = limits[sid]
             if not lo <= goal <= hi:
                 raise LimitViolation(f"goal {goal} for servo {sid} is outside its calibrated limits {lo}..{hi}")
-        self.bus.write_goals(goals)
 
 
 # -- clocks and the schedule ---------------------------------------------------------------------
@@ -386,6 +406,8 @@ class RealtimeLoop:
         self._ahead_due = 0.0        # deadline of the slot the current read's wait may prepare
         self._waited = False         # this tick's wait work already ran (a retried read skips it)
         self._source: Source | None = None
+        self._prepared: _Prepared | None = None
+        self.prepared_used = 0       # ticks that sent a command prepared in a read's wait
         self._command: list[float] = [0.0] * N_JOINTS
         self.notes = []
 
@@ -470,14 +492,21 @@ class RealtimeLoop:
             lateness.append(late)
             if late > tolerance:
                 self._missed += 1
-            self.safety.update_ceilings(self._command, dt)
-            self.safety.apply_ceilings(target)
-            command = self.slew.step(target, dt)
-            self._command = command
-            goals, moved = self.mapping.clamp(self.mapping.goal_ticks(command))
-            self._clamped += moved
             budget = due + period - cfg.retry_margin_s
-            ok = self._write(goals, budget)
+            ready = self._take_prepared(t, dt)
+            if ready is not None:
+                target, command, goals = ready.target, ready.command, ready.goals
+                self._command = command
+                self._clamped += ready.moved
+                ok = self._write(goals, budget, ready.wire)
+            else:
+                self.safety.update_ceilings(self._command, dt)
+                self.safety.apply_ceilings(target)
+                command = self.slew.step(target, dt)
+                self._command = command
+                goals, moved = self.mapping.clamp(self.mapping.goal_ticks(command))
+                self._clamped += moved
+                ok = self._write(goals, budget)
             presents = None
             if ok and slot % k_fb == 0 and not self._blind:
                 self._ahead_due = due + period
@@ -572,10 +601,58 @@ class RealtimeLoop:
             return   # sampled after this read instead (in the slack, or at the deadline)
         self._digest()
         self._prefetch(self._ahead_due)
+        if self.config.prepare_ahead:
+            self._prepare(self.config.period_s)
+
+    def _prepare(self, dt: float) -> None:
+        """Build the next slot's command from the sample just taken — slew step, mapping, clamp, the
+        limit check and the encoded packet — in a read's wait (after the read only the safety
+        judgement and one write remain) or in the slack before a deadline (the write goes out at it). Only while the back-off ceilings are idle (they would change nothing);
+        ``_take_prepared`` uses it if nothing changed by then, and otherwise undoes the slew step
+        so the usual path recomputes the tick exactly as it would have."""
+        pre = self._prefetched
+        if pre is None or self._prepared is not None or not self.safety.ceilings_idle:
+            return
+        t, raw = pre
+        if raw is None or isinstance(raw, Exception):
+            return
+        try:
+            target = self._checked(raw)
+        except ValueError:
+            return    # the tick raises it
+        slew = self.slew
+        undo = (list(slew.state), slew.limited)
+        base = self._command
+        command = slew.step(target, dt)
+        goals, moved = self.mapping.clamp(self.mapping.goal_ticks(command))
+        payload = dict(zip(self.ids, goals))
+        try:
+            self.guard.check(payload)
+            wire = self.bus.prepare_goals(payload)
+        except Exception:   # noqa: BLE001 — the usual path meets (and handles) the same error
+            slew.state, slew.limited = undo
+            return
+        self._prepared = _Prepared(t, dt, target, command, goals, moved, wire, base, undo)
+
+    def _take_prepared(self, t: float, dt: float) -> _Prepared | None:
+        """The prepared command if it is still exactly what this tick would compute, else None (and
+        its slew step undone)."""
+        ready, self._prepared = self._prepared, None
+        if ready is None:
+            return None
+        if (ready.t == t and ready.dt == dt and self._phase == "run" and ready.base_command is self._command
+                and self.safety.ceilings_idle):
+            self.prepared_used += 1
+            return ready
+        self.slew.state, self.slew.limited = ready.slew_undo
+        return None
 
     def _begin_stop(self, reason: str, fault: Stop | None) -> None:
         """Switch to the ramp to rest (or end now for hold/dead faults)."""
         self._prefetched = None
+        if self._prepared is not None:
+            self.slew.state, self.slew.limited = self._prepared.slew_undo
+            self._prepared = None
         if fault is not None:
             self._fault = fault
         if reason in ("interrupted", "terminated", "stopped", "finished"):
@@ -607,9 +684,19 @@ class RealtimeLoop:
         return out
 
     # -- bus I/O with retries inside the tick budget ------------------------------------------------
-    def _write(self, goals: list[int], budget: float) -> bool:
-        payload = dict(zip(self.ids, goals))
-        ok, _ = self._attempt(lambda: self.guard.write_goals(payload), budget, writing=True)
+    def _write(self, goals: list[int], budget: float, prepared: PreparedGoals | None = None) -> bool:
+        """Write goals (or the packet prepared for them, once; a retry encodes afresh)."""
+        payload = dict(zip(self.ids, goals)) if prepared is None else prepared.goals
+        first = [prepared]
+
+        def write() -> None:
+            ready, first[0] = first[0], None
+            if ready is not None:
+                self.bus.write_prepared(ready)
+            else:
+                self.guard.write_goals(payload)
+
+        ok, _ = self._attempt(write, budget, writing=True)
         if ok:
             self._last_goals = payload
         return ok
@@ -700,6 +787,7 @@ class RealtimeLoop:
             self._begin_stop("fault", Stop(f"reboot failed: {err}", sid, "stop"))
             return
         theta = [0.0 if math.isnan(x) else x for x in self.mapping.theta_from_ticks(positions)]
+        self._prepared = None    # stepped from the old command; the reset below replaces that state
         self.slew.reset(theta)
         self._command = theta
 
@@ -732,7 +820,9 @@ class RealtimeLoop:
         margin = self.config.spin_s + 0.0004
         if self._prefetched is None and clock.now() + margin < due:
             self._digest()
-            self._prefetch(due)   # at the deadline only slew, mapping and the write remain
+            self._prefetch(due)
+            if self.config.prepare_ahead:
+                self._prepare(self.config.period_s)   # at the deadline only the write remains
         rec = self.recorder
         if rec is not None:
             while rec.pending and clock.now() + margin < due:

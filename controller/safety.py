@@ -342,3 +342,9 @@ class SafetyPolicy:
     @property
     def backing_off(self) -> bool:
         return bool(self._overloaded_since)
+
+    @property
+    def ceilings_idle(self) -> bool:
+        """No servo is overloaded and no ceiling is active: ``update_ceilings`` and ``apply_ceilings``
+        change nothing, whatever the command (the loop may then prepare a command ahead)."""
+        return not self._overloaded_since and all(c is None for c in self.ceiling)

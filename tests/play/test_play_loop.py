@@ -295,6 +295,64 @@ def test_a_source_failing_while_sampled_ahead_stops_safely_and_raises():
     assert bus.last_torque is False and bus.waiting is False
 
 
+def _jumps(t):
+    theta = [0.0] * 15
+    theta[MCP] = 80.0 if int(t / 0.3) % 2 else 5.0      # steps far faster than the slew limit
+    return theta
+
+
+def _scenario_run(prepare_ahead, feedback_every, work_s, overload, failures, alarms, stop_at, fn=flex):
+    m = shipped_mapping()
+    bus = FakeBus(m)
+    box = {}
+
+    def on_read(b):
+        n = b.reads
+        b.load[4] = 0.9 if overload[0] <= n < overload[0] + overload[1] else 0.1
+        if n in alarms:
+            b.errors[6] = ("overload",)
+        if n == stop_at:
+            box["loop"].request_stop("stopped")
+
+    bus.on_read = on_read
+    bus.fail_reads = set(failures)
+    loop, _, _ = make_loop(bus, clock=VirtualClock(work_s=work_s), feedback_every=feedback_every,
+                           prepare_ahead=prepare_ahead,
+                           safety=SafetyConfig(load_threshold=0.5, backoff_release_dps=100.0,
+                                               reboot_on_alarm=True, max_reboots=1))
+    box["loop"] = loop
+    try:
+        result = loop.run(ListSource(fn, 1.5))
+        outcome = (result.stop_reason, result.stats["ticks"], result.stats["backoff_events"],
+                   result.stats["clamped_goals"] if "clamped_goals" in result.stats else None)
+    except BusFault as err:
+        outcome = ("fault", str(err))
+    return bus.writes, bus.torque_calls, bus.reboots, outcome, loop.prepared_used
+
+
+@settings(max_examples=40, deadline=None)
+@given(feedback_every=st.sampled_from([1, 2, 3]), work_s=st.sampled_from([0.0, 0.001, 0.004]),
+       overload=st.tuples(st.integers(5, 120), st.integers(0, 40)),
+       failures=st.sets(st.integers(2, 150), max_size=4), alarms=st.sets(st.integers(2, 150), max_size=2),
+       stop_at=st.sampled_from([None, 30, 90]), fn=st.sampled_from([flex, _jumps]))
+def test_preparing_the_next_command_ahead_changes_nothing_that_is_sent(feedback_every, work_s, overload, failures,
+                                                                       alarms, stop_at, fn):
+    """The command prepared in a read's wait is used only when it is exactly what the tick would compute:
+    with back-off episodes, retried and failed reads, alarm reboots and stop requests, the goals written
+    (every one, in order), the torque calls and the outcome are the same with and without it."""
+    plain = _scenario_run(False, feedback_every, work_s, overload, failures, alarms, stop_at, fn)
+    ahead = _scenario_run(True, feedback_every, work_s, overload, failures, alarms, stop_at, fn)
+    assert ahead[:4] == plain[:4]
+    assert plain[4] == 0
+
+
+def test_the_command_is_prepared_ahead_when_there_is_no_slack():
+    _, _, _, outcome, used = _scenario_run(True, 1, 0.001, (0, 0), set(), set(), None)
+    assert outcome[0] == "finished" and used >= 0.9 * 150     # 1.5 s of motion at 100 Hz
+    _, _, _, _, during_backoff = _scenario_run(True, 1, 0.001, (20, 200), set(), set(), None)
+    assert during_backoff < 30                                  # the usual path while backing off
+
+
 # -- bus faults ------------------------------------------------------------------------------------------
 def test_transient_read_failures_are_retried_and_survived():
     bus = FakeBus(shipped_mapping())
