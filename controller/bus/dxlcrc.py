@@ -56,6 +56,23 @@ def crc16(data: Sequence[int] | bytes | bytearray, length: int | None = None, cr
     return crc
 
 
+def crc16_range(buf: bytes | bytearray, start: int, end: int, crc: int = 0) -> int:
+    """CRC-16 of ``buf[start:end]`` continuing from ``crc`` (no slice copied): a packet's checksum can
+    be taken piece by piece as its bytes arrive, ``crc16_range(b, 0, k) -> crc16_range(b, k, n, c)``
+    (k even keeps the two-byte steps aligned; any k gives the same result)."""
+    global _T2
+    if not _T2:
+        _T2 = _word_table()
+    t2 = _T2
+    pairs = (end - start) >> 1
+    if pairs > 0:
+        for word in struct.unpack_from(f">{pairs}H", buf, start):
+            crc = t2[crc ^ word]
+    if (end - start) & 1:
+        crc = ((crc << 8) & 0xFFFF) ^ _T1[(crc >> 8) ^ buf[end - 1]]
+    return crc
+
+
 class FastCrcPacketHandler(Protocol2PacketHandler):
     """dynamixel-sdk's Protocol 2.0 handler with a table-once CRC and a copy-free stuffing check."""
 
@@ -164,12 +181,18 @@ class PrebuiltPacketHandler(FastCrcPacketHandler):
 
         Asks the port for the whole packet at once (one read when it is there, not the SDK's 11
         bytes and then the rest) and checks it in one pass: header, broadcast id, status
-        instruction, length field, CRC. Anything else (stale bytes before it, a servo's lone status
+        instruction, length field, CRC — the CRC taken piece by piece while the rest of the packet
+        is still arriving, so little is left once its last byte is in. Anything else (stale bytes before it, a servo's lone status
         packet, a short or garbled reply, a timeout) is handed, with the bytes already read, to the
         SDK's own ``rxPacket``, so its framing and result codes decide as before. Returns
         ``(packet, result)``; ``is_using`` is released either way."""
         data = port.readPort(expected)
+        body_end = expected - 2
+        crc, done = 0, 0
         while len(data) < expected:
+            upto = min(len(data), body_end) & ~1
+            if upto > done:
+                crc, done = crc16_range(data, done, upto, crc), upto
             chunk = port.readPort(expected - len(data))
             if chunk:
                 data += chunk
@@ -177,7 +200,7 @@ class PrebuiltPacketHandler(FastCrcPacketHandler):
                 break
         if (len(data) == expected and data[:5] == b"\xff\xff\xfd\x00\xfe" and data[7] == 0x55
                 and (data[5] | (data[6] << 8)) + 7 == expected
-                and crc16(data, expected - 2) == (data[-2] | (data[-1] << 8))):
+                and crc16_range(data, done, body_end, crc) == (data[-2] | (data[-1] << 8))):
             port.is_using = False
             return data, _SUCCESS
         port.pending_input = data

@@ -175,24 +175,33 @@ class DynamixelBus(SdkBus):
             # A servo without 0x8A answers with its own (error) status packet.
             raise self._fail(rd.COMM_RX_CORRUPT, packet[4], "fast sync read (answered alone, not as one packet)",
                              kind="corrupt")
-        buffer = bytes(packet)
-        out: list[tuple[int, int]] = []
-        index = 8  # first part: header(4) id(1) len(2) inst(1), then per servo error, id, data, crc
-        size = len(buffer)
-        for sid in ids:
-            end = index + 2 + length
-            if end + 2 > size or buffer[index + 1] != sid:
-                break
-            out.append((index + 2, buffer[index]))
-            index = end + 2
-        if not complete or len(out) < len(ids):
-            sid, kind, why = self._fast_read_culprit(packet, ids, length)
-            raise self._fail(result if not complete else rd.COMM_RX_CORRUPT, sid,
-                             f"fast sync read of {length} bytes at {start}{why}", kind=kind)
-        for sid, (_, error) in zip(ids, out):
-            if error & ~ERRBIT_ALERT:
-                self.stats.errors += 1
-                raise BusError(f"servo {sid}: fast sync read refused: {self._command_error(error)}", servo_id=sid)
+        buffer = packet if type(packet) is bytes else bytes(packet)
+        # first part: header(4) id(1) len(2) inst(1), then per servo error, id, data, crc(2)
+        n, stride = len(ids), length + 4
+        if complete and len(buffer) == 8 + n * stride and buffer[9::stride] == bytes(ids):
+            errors = buffer[8::stride]          # every part in place: one slice each, no per-servo loop
+            out = list(zip(range(10, 10 + n * stride, stride), errors))
+        else:
+            out = []
+            index = 8
+            size = len(buffer)
+            for sid in ids:
+                end = index + 2 + length
+                if end + 2 > size or buffer[index + 1] != sid:
+                    break
+                out.append((index + 2, buffer[index]))
+                index = end + 2
+            if not complete or len(out) < n:
+                sid, kind, why = self._fast_read_culprit(packet, ids, length)
+                raise self._fail(result if not complete else rd.COMM_RX_CORRUPT, sid,
+                                 f"fast sync read of {length} bytes at {start}{why}", kind=kind)
+            errors = bytes(error for _, error in out)
+        if errors.count(0) != n:
+            for sid, (_, error) in zip(ids, out):
+                if error & ~ERRBIT_ALERT:
+                    self.stats.errors += 1
+                    raise BusError(f"servo {sid}: fast sync read refused: {self._command_error(error)}",
+                                   servo_id=sid)
         return buffer, out
 
     def _fast_read_culprit(self, packet: list[int], ids: Sequence[int], length: int) -> tuple[int | None, str, str]:

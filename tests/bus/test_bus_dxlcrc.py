@@ -5,7 +5,7 @@ from dynamixel_sdk import PacketHandler
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.bus.dxlcrc import FastCrcPacketHandler, crc16
+from controller.bus.dxlcrc import FastCrcPacketHandler, crc16, crc16_range
 
 SDK = PacketHandler(2.0)
 FAST = FastCrcPacketHandler()
@@ -23,6 +23,17 @@ def test_crc_matches_sdk(data: bytes, init: int, draw: st.DataObject) -> None:
     as_list = list(data)
     assert FAST.updateCRC(init, as_list, n) == SDK.updateCRC(init, as_list, n)
     assert crc16(data[:n], crc=init) == SDK.updateCRC(init, as_list, n)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=600), st.data())
+def test_crc_taken_piece_by_piece_matches_sdk(data: bytes, draw: st.DataObject) -> None:
+    """As a reply arrives in chunks: the checksum continued over any split points (odd ones too)."""
+    cuts = sorted(draw.draw(st.lists(st.integers(0, len(data)), max_size=6)))
+    crc, done = 0, 0
+    for cut in cuts + [len(data)]:
+        crc, done = crc16_range(data, done, cut, crc), cut
+    assert crc == SDK.updateCRC(0, list(data), len(data))
 
 
 @settings(max_examples=300, deadline=None)
