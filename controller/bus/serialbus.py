@@ -187,9 +187,14 @@ class SdkBus(Bus):
     def _wait_work(self, work: Callable[[], None]) -> None:
         """Run the caller's ``work`` between a read request and its replies. The reply deadline was
         set when the request went out; it moves on by the time ``work`` took, so slow work can
-        never turn into a timeout (the bytes wait in the kernel's buffer meanwhile)."""
+        never turn into a timeout (the bytes wait in the kernel's buffer meanwhile).
+
+        The CPU is yielded once first: a pty (and some USB-serial drivers) hands written bytes on
+        from a kernel worker, which otherwise waits on this CPU until the work is done — measured
+        on the emulator, the request then reached the servos 150 us late one time in ten."""
         port = self._port
         t0 = port.getCurrentTime()
+        os.sched_yield()
         try:
             work()
         finally:
