@@ -23,8 +23,9 @@ write + read, which at that rate is 1.92 periods of wire time alone; the tick af
 of a period late, and any overhead beyond 0.08 of a period makes the schedule skip a whole slot
 (skip-not-burst, a safety rule of the loop), so one tick in four is lost and "at limit" reads 75 %
 however small the overhead. So the figure judged is the *sustained* rate: the highest target,
-searched down from the limit in 2.5 % steps, at which the loop keeps its schedule (achieved
->= 99.5 % of the target). The same rule is applied to all three patterns; the target is unchanged.
+searched down from the limit in 2.5 % steps and then refined in 0.5 % steps above the first that
+held, at which the loop keeps its schedule (achieved >= 99.5 % of the target); the ratio printed is
+what it achieved there over the limit. The same rule is applied to all three patterns.
 
     .venv/bin/python benchmarks/bench_wire.py [--seconds 10] [--step-seconds 4] [--baud 1000000] [--protocol dynamixel]
 
@@ -51,6 +52,7 @@ from machine import StealMeter, describe  # noqa: E402
 TARGET_RATIO = 0.90
 KEEPS_SCHEDULE = 0.995     # achieved / target for "the loop keeps its schedule"
 SEARCH_STEP = 0.025        # of the limit
+REFINE_STEP = 0.005        # then upward from the first share that held, below the last that did not
 SEARCH_FLOOR = 0.50        # stop searching below this share of the limit
 
 
@@ -110,15 +112,26 @@ def main(argv: list[str] | None = None) -> int:
             share, sustained = 1.0, None
             if at_limit["achieved_hz"] >= KEEPS_SCHEDULE * limit:
                 sustained = at_limit
-            while sustained is None and share - SEARCH_STEP >= SEARCH_FLOOR - 1e-9:
-                share -= SEARCH_STEP
+            def holds(share: float) -> dict | None:
                 stats = run(share * limit, args.step_seconds)
+                kept = stats["achieved_hz"] >= KEEPS_SCHEDULE * share * limit
                 if args.verbose:
                     print(f"  {name}: target {share:.3f} of the limit -> achieved "
-                          f"{stats['achieved_hz'] / (share * limit):.4f} of the target, "
-                          f"tick work p50 {stats['tick_work_us']['p50']:.0f} us p99 {stats['tick_work_us']['p99']:.0f} us")
-                if stats["achieved_hz"] >= KEEPS_SCHEDULE * share * limit:
-                    sustained = stats
+                          f"{stats['achieved_hz'] / (share * limit):.4f} of the target "
+                          f"({'keeps' if kept else 'loses'} its schedule), tick work p50 "
+                          f"{stats['tick_work_us']['p50']:.0f} us p99 {stats['tick_work_us']['p99']:.0f} us", flush=True)
+                return stats if kept else None
+
+            while sustained is None and share - SEARCH_STEP >= SEARCH_FLOOR - 1e-9:
+                share -= SEARCH_STEP
+                sustained = holds(share)
+            if sustained is not None and share < 1.0:
+                finer = share + REFINE_STEP
+                while finer < share + SEARCH_STEP - 1e-9:
+                    better = holds(finer)
+                    if better is None:
+                        break
+                    sustained, finer = better, finer + REFINE_STEP
             s_hz = sustained["achieved_hz"] if sustained is not None else 0.0
             ratio = s_hz / limit
             ok &= ratio >= TARGET_RATIO
