@@ -334,3 +334,25 @@ def test_check_prints_the_plan_and_what_the_profile_limits(capsys, monkeypatch):
     assert ("sessions/cpm-fist.yaml:13: note: block 'cpm' asks index.pip, middle.pip, ring.pip, little.pip up to "
             "100° but profile post-surgery allows 70°; they will be limited to 70°") in err
     assert "reps per set" in err
+
+
+def test_a_session_on_the_feetech_hand_reaches_the_planned_rom(tmp_path):
+    """The same session on the STS3215 hand (Feetech SDK, sign-magnitude registers, per-servo sync-read
+    replies): every rep completes and the feedback reaches the planned range."""
+    s = write(tmp_path, "s.yaml", SHORT.replace("sets: 2", "sets: 1"))
+    p = write(tmp_path, "p.yaml", PROFILE)
+    logs = tmp_path / "logs"
+    code = run_session(SessionOptions(script=s, profile=p, hand=str(ROOT / "configs" / "hand-feetech.yaml"),
+                                      log_dir=str(logs), keys=False))
+    (log_path,) = logs.glob("*.jsonl")
+    assert code == 0
+    log = read_log(log_path)
+    reps = log.reps
+    assert [(r["block_name"], r["completed"]) for r in reps] == [("fist", True), ("fist", True), ("hook", True)]
+    for rep in reps:
+        for joint, (lo, hi) in rep["rom_deg"].items():
+            want_lo, want_hi = rep["target_deg"][joint]
+            assert hi == pytest.approx(want_hi, abs=2.0), (rep["rep_index"], joint)
+            assert lo == pytest.approx(want_lo, abs=2.0), (rep["rep_index"], joint)
+        assert rep["reversals"] == 0 and rep["faults"] == []
+    assert log.end["reason"] == "completed"
