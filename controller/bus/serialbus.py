@@ -780,6 +780,8 @@ class SdkBus(Bus):
         self.stats.transactions += 1
         buffer, parts = self._sync_read_blocks(ids, first.start, first.length,  # type: ignore[union-attr]
                                                while_waiting)
+        if all(decoders[sid] is first for sid in ids):      # one model: decode the packet in one call
+            return first.decode_many(ids, buffer, parts, self._alarm_bits)  # type: ignore[union-attr]
         out: dict[int, ServoState] = {}
         for sid, (offset, status) in zip(ids, parts):
             bits = self._alarm_bits(sid, status) if status else 0

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import struct
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from controller.bus.base import ServoState, StateField, servo_state_from
 from controller.bus.codecs import Encoding, decode_sign_magnitude
@@ -127,6 +127,35 @@ class StateDecoder:
         """The block at ``offset`` inside a whole reply packet (no slice copied); the caller has
         checked that the packet holds ``offset + length`` bytes."""
         return self._build(servo_id, self._unpack_from(buffer, offset), error_bits)
+
+    def decode_many(self, ids: Iterable[int], buffer: bytes, parts: Iterable[tuple[int, int]],
+                    alarm_bits: Callable[[int, int], int]) -> dict[int, ServoState]:
+        """Every servo's block of one reply packet at once (all of this decoder's model): ``parts``
+        are (offset in ``buffer``, status byte) in ``ids`` order; ``alarm_bits(id, status)`` gives the
+        hardware-error bits of a non-zero status. Same states as ``decode_from`` one by one, with the
+        per-field lookups done once per packet instead of once per servo."""
+        unpack_from, template, new = self._unpack_from, self._template, servo_state_from
+        i_pos = self._i_pos
+        simple = (not self._signmag_fix and self._i_vel is None and self._i_cur is None and self._i_load is None
+                  and self._i_volt is None and self._i_temp is None and self._i_moving is None)
+        out: dict[int, ServoState] = {}
+        if simple:      # position only (what a fast feedback loop asks for)
+            names = self._error_names
+            for sid, (offset, status) in zip(ids, parts):
+                v = template.copy()
+                v["id"] = sid
+                v["position"] = unpack_from(buffer, offset)[i_pos]
+                if status:
+                    bits = alarm_bits(sid, status)
+                    if bits:
+                        v["error_bits"] = bits
+                        v["errors"] = names(bits)
+                out[sid] = new(v)
+            return out
+        build = self._build
+        for sid, (offset, status) in zip(ids, parts):
+            out[sid] = build(sid, unpack_from(buffer, offset), alarm_bits(sid, status) if status else 0)
+        return out
 
     def _build(self, servo_id: int, words: tuple[int, ...], error_bits: int) -> ServoState:
         w: tuple[int, ...] | list[int] = words
