@@ -638,21 +638,8 @@ class SdkBus(Bus):
         _, address, size, param, packet = wire
         if packet is None:
             self._send_goals(address, size, param)
-            return
-        self.stats.transactions += 1
-        port = self._port
-        with self._lock:
-            port.is_using = False
-            port.keep_input = True   # no reply comes; the next read discards stale input itself
-            try:
-                result = self._ph.send_broadcast(port, packet)
-            except OSError as err:
-                raise self._port_error(err) from err
-            finally:
-                port.keep_input = False
-                port.is_using = False
-        if result != 0:
-            raise self._fail(result, None, "sync write of goal positions")
+        else:
+            self._send_goals_with(lambda port: self._ph.send_broadcast(port, packet))
 
     def _encode_goals(self, goals: Mapping[int, int]) -> tuple[int, int, list[int] | bytes]:
         """(address, size, sync-write parameters) for ``goals``; the errors ``write_goals`` documents."""
@@ -694,13 +681,18 @@ class SdkBus(Bus):
 
     def _send_goals(self, address: int, size: int, param: list[int] | bytes) -> None:
         """One sync write of encoded goals (id, value bytes per servo); no reply comes."""
+        self._send_goals_with(lambda port: self._ph.syncWriteTxOnly(port, address, size, param, len(param)))
+
+    def _send_goals_with(self, send: Callable[[Any], int]) -> None:
+        """Run ``send(port)`` (an SDK-style call returning its result code) as the goals' sync write:
+        port claimed and released whatever happens, no input flush (no reply comes), errors named."""
         self.stats.transactions += 1
         port = self._port
         with self._lock:
             port.is_using = False
             port.keep_input = True   # no reply comes; the next read discards stale input itself
             try:
-                result = self._ph.syncWriteTxOnly(port, address, size, param, len(param))
+                result = send(port)
             except OSError as err:
                 raise self._port_error(err) from err
             finally:
