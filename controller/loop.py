@@ -407,7 +407,8 @@ class RealtimeLoop:
         self._waited = False         # this tick's wait work already ran (a retried read skips it)
         self._source: Source | None = None
         self._prepared: _Prepared | None = None
-        self.prepared_used = 0       # ticks that sent a command prepared in a read's wait
+        self.prepared_used = 0       # ticks that sent a command prepared ahead
+        self._sample_t = 0.0         # motion time of the current tick's sample
         self._command: list[float] = [0.0] * N_JOINTS
         self.notes = []
 
@@ -637,22 +638,27 @@ class RealtimeLoop:
     def _take_prepared(self, t: float, dt: float) -> _Prepared | None:
         """The prepared command if it is still exactly what this tick would compute, else None (and
         its slew step undone)."""
-        ready, self._prepared = self._prepared, None
+        ready = self._prepared
         if ready is None:
             return None
         if (ready.t == t and ready.dt == dt and self._phase == "run" and ready.base_command is self._command
                 and self.safety.ceilings_idle):
+            self._prepared = None
             self.prepared_used += 1
             return ready
-        self.slew.state, self.slew.limited = ready.slew_undo
+        self._drop_prepared()
         return None
+
+    def _drop_prepared(self) -> None:
+        """Forget the prepared command and undo the slew step it took."""
+        ready, self._prepared = self._prepared, None
+        if ready is not None:
+            self.slew.state, self.slew.limited = ready.slew_undo
 
     def _begin_stop(self, reason: str, fault: Stop | None) -> None:
         """Switch to the ramp to rest (or end now for hold/dead faults)."""
         self._prefetched = None
-        if self._prepared is not None:
-            self.slew.state, self.slew.limited = self._prepared.slew_undo
-            self._prepared = None
+        self._drop_prepared()
         if fault is not None:
             self._fault = fault
         if reason in ("interrupted", "terminated", "stopped", "finished"):
