@@ -78,6 +78,16 @@ def short_run(tmp_path_factory):
     return tmp, code, log
 
 
+def _assert_each_rep_reaches_its_plan(reps: list[dict]) -> None:
+    """Feedback (present positions through the tendon mapping) reaches each rep's planned range."""
+    for rep in reps:
+        assert set(rep["rom_deg"]) == set(rep["target_deg"])
+        for joint, (lo, hi) in rep["rom_deg"].items():
+            want_lo, want_hi = rep["target_deg"][joint]
+            assert hi == pytest.approx(want_hi, abs=2.0), (rep["rep_index"], joint)
+            assert lo == pytest.approx(want_lo, abs=2.0), (rep["rep_index"], joint)
+
+
 def test_a_short_session_logs_every_rep_with_its_achieved_rom(short_run):
     tmp, code, log_path = short_run
     assert code == 0
@@ -89,14 +99,9 @@ def test_a_short_session_logs_every_rep_with_its_achieved_rom(short_run):
     reps = log.reps
     assert [(r["block_name"], r["set"], r["rep"], r["completed"]) for r in reps] == [
         ("fist", 1, 1, True), ("fist", 1, 2, True), ("fist", 2, 1, True), ("fist", 2, 2, True), ("hook", 1, 1, True)]
+    _assert_each_rep_reaches_its_plan(reps)
     for rep in reps:
         assert rep["t_end"] > rep["t_start"] and rep["motion_s"] > 0
-        assert set(rep["rom_deg"]) == set(rep["target_deg"])
-        for joint, (lo, hi) in rep["rom_deg"].items():
-            want_lo, want_hi = rep["target_deg"][joint]
-            # Feedback (present positions through the tendon mapping) reaches the planned range.
-            assert hi == pytest.approx(want_hi, abs=2.0), (rep["rep_index"], joint)
-            assert lo == pytest.approx(want_lo, abs=2.0), (rep["rep_index"], joint)
         assert 0 < rep["peak_load"]["index.pip"] < 0.24
         assert rep["reversals"] == 0 and rep["faults"] == []
         traced = [e for e in log.of("trace") if e["rep_index"] == rep["rep_index"]]
@@ -349,10 +354,6 @@ def test_a_session_on_the_feetech_hand_reaches_the_planned_rom(tmp_path):
     log = read_log(log_path)
     reps = log.reps
     assert [(r["block_name"], r["completed"]) for r in reps] == [("fist", True), ("fist", True), ("hook", True)]
-    for rep in reps:
-        for joint, (lo, hi) in rep["rom_deg"].items():
-            want_lo, want_hi = rep["target_deg"][joint]
-            assert hi == pytest.approx(want_hi, abs=2.0), (rep["rep_index"], joint)
-            assert lo == pytest.approx(want_lo, abs=2.0), (rep["rep_index"], joint)
-        assert rep["reversals"] == 0 and rep["faults"] == []
+    _assert_each_rep_reaches_its_plan(reps)
+    assert all(rep["reversals"] == 0 and rep["faults"] == [] for rep in reps)
     assert log.end["reason"] == "completed"
