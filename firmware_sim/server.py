@@ -338,12 +338,12 @@ class Server:
             if not clock.step_mode:
                 now = clock.now()
                 gap = now - bus.t_phys
-                if gap >= MIN_STEP_S and (gap >= FORCE_STEP_S or self._quiet_for_physics(idle, now)):
+                if gap >= MIN_STEP_S and (gap >= FORCE_STEP_S or self._quiet_for_physics(idle)):
                     bus.advance_to(now)
                     if not idle.poll(0):
                         bus.prerender()
 
-    def _quiet_for_physics(self, idle: Any, now: float) -> bool:
+    def _quiet_for_physics(self, idle: Any) -> bool:
         """Whether a physics step now delays nobody.
 
         Without wire timing: when no request is waiting (the client is parsing the last replies).
@@ -355,7 +355,8 @@ class Server:
             return False
         if not self.opts.wire_timing:
             return True
-        return bool(self.outq) and self.outq[-1][0] - now >= WIRE_PHYSICS_LEAD_S
+        # outq times are time.monotonic(), not the simulation clock
+        return bool(self.outq) and self.outq[-1][0] - time.monotonic() >= WIRE_PHYSICS_LEAD_S
 
     def _read_master(self) -> None:
         try:
