@@ -36,3 +36,27 @@ def test_wire_timed_emulator_still_serves_the_sdk() -> None:
             gsr.addParam(sid)
         assert gsr.txRxPacket() == dxl.COMM_SUCCESS
         assert ph.ping(p, 2) == (1200, 0, 0)
+
+
+@pytest.mark.parametrize("wire", [False, True])
+def test_physics_waits_for_the_wires_quiet_time(wire: bool) -> None:
+    """With wire timing physics steps only while replies are queued and the last is >= 0.8 ms away
+    (never into a reply the client waits on, never on an idle line); without it, whenever no request
+    is waiting."""
+    import select
+    import time
+
+    from firmware_sim.options import SimOptions
+    from firmware_sim.server import WIRE_PHYSICS_LEAD_S, Server
+
+    server = Server(SimOptions(protocol="dynamixel", ids=[1], wire_timing=wire))
+    try:
+        idle = select.poll()
+        idle.register(server.master, select.POLLIN)
+        assert server._quiet_for_physics(idle) is (not wire)          # idle line
+        server.outq = [(time.monotonic() + 0.2 * WIRE_PHYSICS_LEAD_S, b"x")]
+        assert server._quiet_for_physics(idle) is (not wire)          # the last reply is due soon
+        server.outq = [(time.monotonic() + 5 * WIRE_PHYSICS_LEAD_S, b"x")]
+        assert server._quiet_for_physics(idle) is True                # due far enough ahead
+    finally:
+        server.close()
