@@ -594,7 +594,8 @@ class RealtimeLoop:
 
     def _while_waiting(self) -> None:
         """Work that needs no reply, done while a read's replies are on the wire: the Feedback of the
-        previous read and the next slot's sample. Once per tick, however often the read is retried."""
+        previous read, the next slot's sample and its prepared command. Once per tick, however often
+        the read is retried."""
         if self._waited:
             return
         self._waited = True
@@ -608,7 +609,8 @@ class RealtimeLoop:
     def _prepare(self, dt: float) -> None:
         """Build the next slot's command from the sample just taken — slew step, mapping, clamp, the
         limit check and the encoded packet — in a read's wait (after the read only the safety
-        judgement and one write remain) or in the slack before a deadline (the write goes out at it). Only while the back-off ceilings are idle (they would change nothing);
+        judgement and one write remain) or in the slack before a deadline (the write goes out at
+        it). Only while the back-off ceilings are idle (they would change nothing).
         ``_take_prepared`` uses it if nothing changed by then, and otherwise undoes the slew step
         so the usual path recomputes the tick exactly as it would have."""
         pre = self._prefetched
