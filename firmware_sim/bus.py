@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Callable
 
 from firmware_sim import dxl_codec, dxl_handler, fee_codec, fee_handler
 from firmware_sim.clock import SimClock
-from firmware_sim.servo import Servo
+from firmware_sim.servo import STATE_VERSION, Servo
 
 if TYPE_CHECKING:
     from firmware_sim.faults import FaultSet
@@ -150,6 +150,34 @@ class SimBus:
             s.publish()
         for observer in self.observers:
             observer(now)
+
+    def replies_for_read(self, kind: str, addr: int, n: int, ids: bytes,
+                         build: Callable[[SimBus, int, int, bytes], list[tuple[int, bytes]]],
+                         servo_state: Callable[[Servo, int, int], tuple] | None = None,
+                         ) -> list[tuple[int, bytes]]:
+        """The replies to a read of ``n`` bytes at ``addr`` from ``ids``, remembered with the data
+        they were built from, so a controller polling the same registers is answered from cache.
+
+        Present values only (read-only registers of every model): valid until anything is published
+        or the servos on the wire change. Otherwise valid while ``servo_state(servo, addr, end)``
+        of every addressed servo is unchanged (no ``servo_state``: built every time). ``build(bus,
+        addr, n, ids)`` makes them; ``kind`` keeps different instructions apart."""
+        live = self.live
+        if self.servos and all(s.table.read_only(addr, n) for s in self.model_servos):
+            key: tuple = (kind, "ro", addr, n, ids)
+            state: tuple = (STATE_VERSION[0], None if live is self.by_id else tuple(live))
+        elif servo_state is not None:
+            end = addr + n
+            key = (kind, addr, n, ids)
+            state = tuple(None if (s := live.get(sid)) is None else servo_state(s, addr, end) for sid in ids)
+        else:
+            return build(self, addr, n, ids)
+        cached = self.reply_cache.get(key)
+        if cached is not None and cached[0] == state:
+            return cached[1]             # same servos, same data: the same replies
+        out = build(self, addr, n, ids)
+        self.cache_replies(key, state, out)
+        return out
 
     def cache_replies(self, key: tuple, state: tuple, replies: list[tuple[int, bytes]]) -> None:
         """Remember the replies to a read request together with the data they were built from."""

@@ -11,7 +11,7 @@ import struct
 from typing import TYPE_CHECKING
 
 from firmware_sim import dxl_codec as c
-from firmware_sim.servo import STATE_VERSION, W_ACCESS, W_FAIL, W_LENGTH, W_LIMIT, W_OK, W_RANGE, Servo
+from firmware_sim.servo import W_ACCESS, W_FAIL, W_LENGTH, W_LIMIT, W_OK, W_RANGE, Servo
 
 if TYPE_CHECKING:
     from firmware_sim.bus import SimBus
@@ -260,42 +260,23 @@ def _sync_read(bus: SimBus, p: bytes, fast: bool) -> list[Reply]:
 
 
 def _fast_sync(bus: SimBus, addr: int, n: int, ids: bytes) -> list[Reply]:
+    return bus.replies_for_read("fast", addr, n, ids, _fast_sync_fresh)
+
+
+def _fast_sync_fresh(bus: SimBus, addr: int, n: int, ids: bytes) -> list[Reply]:
+    reads = [(sid, addr, n) for sid in ids]
     if all(s.table.read_only(addr, n) for s in bus.model_servos):
-        # present values only: the packet holds until something is published or reconfigured
-        live = bus.live
-        key = ("fast-ro", addr, n, ids)
-        state = (STATE_VERSION[0], None if live is bus.by_id else tuple(live))
-        cached = bus.reply_cache.get(key)
-        if cached is not None and cached[0] == state:
-            return cached[1]
-        out = _fast_packet(bus, [(sid, addr, n) for sid in ids])
-        bus.cache_replies(key, state, out)
-        return out
-    return _fast_read(bus, [(sid, addr, n) for sid in ids])
+        return _fast_packet(bus, reads)
+    return _fast_read(bus, reads)
+
+
+def _sync_state(s: Servo, addr: int, end: int) -> tuple:
+    """What a servo's sync-read reply is built from."""
+    return (s.id, s.hw_error, s.status_return_level, s.mem[addr:end])
 
 
 def _sync_replies(bus: SimBus, addr: int, n: int, ids: bytes) -> list[Reply]:
-    live = bus.live
-    if bus.servos and all(s.table.read_only(addr, n) for s in bus.model_servos):
-        # present values only: valid as long as nothing was published or reconfigured since
-        key = (addr, n, ids, "ro")
-        state = (STATE_VERSION[0], None if live is bus.by_id else tuple(live))
-        cached = bus.reply_cache.get(key)
-        if cached is not None and cached[0] == state:
-            return cached[1]
-        out = _sync_replies_fresh(bus, addr, n, ids)
-        bus.cache_replies(key, state, out)
-        return out
-    end = addr + n
-    state = tuple(None if (s := live.get(sid)) is None else
-                  (s.id, s.hw_error, s.status_return_level, s.mem[addr:end]) for sid in ids)
-    key = (addr, n, ids)
-    cached = bus.reply_cache.get(key)
-    if cached is not None and cached[0] == state:
-        return cached[1]                 # same servos, same data: the same replies
-    out = _sync_replies_fresh(bus, addr, n, ids)
-    bus.cache_replies(key, state, out)
-    return out
+    return bus.replies_for_read("sync", addr, n, ids, _sync_replies_fresh, _sync_state)
 
 
 def _sync_replies_fresh(bus: SimBus, addr: int, n: int, ids: bytes) -> list[Reply]:

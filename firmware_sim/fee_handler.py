@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from firmware_sim import fee_codec as c
-from firmware_sim.servo import STATE_VERSION, W_OK, Servo
+from firmware_sim.servo import W_OK, Servo
 
 if TYPE_CHECKING:
     from firmware_sim.bus import SimBus
@@ -139,27 +139,13 @@ def _sync_write(bus: SimBus, p: bytes) -> list[Reply]:
     return []
 
 
+def _sync_state(s: Servo, addr: int, end: int) -> tuple:
+    """What a servo's sync-read reply is built from."""
+    return (s.id, s.hw_error, s.mem[addr:end])
+
+
 def sync_replies(bus: SimBus, addr: int, n: int, ids: bytes) -> list[Reply]:
-    live = bus.live
-    if bus.servos and all(s.table.read_only(addr, n) for s in bus.model_servos):
-        # present values only: valid as long as nothing was published or reconfigured since
-        key = (addr, n, ids, "ro")
-        state = (STATE_VERSION[0], None if live is bus.by_id else tuple(live))
-        cached = bus.reply_cache.get(key)
-        if cached is not None and cached[0] == state:
-            return cached[1]
-        out = _fresh(bus, addr, n, ids)
-        bus.cache_replies(key, state, out)
-        return out
-    end = addr + n
-    state = tuple(None if (s := live.get(sid)) is None else (s.id, s.hw_error, s.mem[addr:end]) for sid in ids)
-    key = (addr, n, ids)
-    cached = bus.reply_cache.get(key)
-    if cached is not None and cached[0] == state:
-        return cached[1]                 # same servos, same data: the same replies
-    out = _fresh(bus, addr, n, ids)
-    bus.cache_replies(key, state, out)
-    return out
+    return bus.replies_for_read("sync", addr, n, ids, _fresh, _sync_state)
 
 
 def _fresh(bus: SimBus, addr: int, n: int, ids: bytes) -> list[Reply]:
