@@ -32,16 +32,11 @@ from controller.recording import parse_recording
 from controller.render import render
 from controller.sequence import sequence_from_names
 
+from bench_render import best_of  # noqa: E402  (benchmarks/ is the script's directory)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def best_of(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def tick_cost_us(motion, n: int = 2000) -> float:  # type: ignore[no-untyped-def]
