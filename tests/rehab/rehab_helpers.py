@@ -49,3 +49,13 @@ def drive(source: Any, dt: float = 0.01, load: Callable[[float, list[float]], di
         out.append(cmd)
         t += dt
     raise AssertionError("the session did not end")
+
+
+def written_log(path: Path, events: list[dict]) -> Any:
+    """``events`` written to a session log at ``path`` (no fsync) and read back (``read_log``)."""
+    from controller.rehab.log import SessionLog, read_log
+
+    with SessionLog(path, fsync=False) as log:
+        for e in events:
+            log.write(e)
+    return read_log(path)

@@ -7,6 +7,7 @@ import pytest
 
 from controller.errors import UserError
 from controller.rehab.log import FORMAT, VERSION, SessionLog, read_log, resume_point
+from rehab_helpers import written_log
 
 START = {"event": "session_start", "format": FORMAT, "version": VERSION, "script_sha256": "a" * 64}
 
@@ -53,11 +54,7 @@ def test_bad_logs_are_user_errors(tmp_path, text, line, words):
 
 
 def _log(tmp_path, events):
-    path = tmp_path / "r.jsonl"
-    with SessionLog(path, fsync=False) as log:
-        for e in [START, *events]:
-            log.write(e)
-    return read_log(path)
+    return written_log(tmp_path / "r.jsonl", [START, *events])
 
 
 def test_resume_point_after_a_kill_mid_rep_redoes_that_rep(tmp_path):

@@ -4,8 +4,9 @@ from __future__ import annotations
 import pytest
 
 from controller.errors import UserError
-from controller.rehab.log import FORMAT, VERSION, SessionLog, read_log
+from controller.rehab.log import FORMAT, VERSION
 from controller.rehab.report import markdown, summarize, write_report
+from rehab_helpers import written_log
 
 START = {"event": "session_start", "format": FORMAT, "version": VERSION, "script": "s.yaml", "script_sha256": "a" * 64,
          "script_name": "demo", "profile": "p.yaml", "profile_sha256": "b" * 64, "patient": "p1", "hand": "h.yaml",
@@ -22,11 +23,7 @@ def rep(i, s, r, hi, completed=True, reversals=0):
 
 
 def make_log(tmp_path, events):
-    path = tmp_path / "s.jsonl"
-    with SessionLog(path, fsync=False) as log:
-        for e in [START, *events]:
-            log.write(e)
-    return read_log(path)
+    return written_log(tmp_path / "s.jsonl", [START, *events])
 
 
 def test_summary_counts_and_rom_per_set(tmp_path):
