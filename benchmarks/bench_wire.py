@@ -28,6 +28,7 @@ held, at which the loop keeps its schedule (achieved >= 99.5 % of the target); t
 what it achieved there over the limit. The same rule is applied to all three patterns.
 
     .venv/bin/python benchmarks/bench_wire.py [--seconds 10] [--step-seconds 4] [--baud 1000000] [--protocol dynamixel]
+                                              [--only write|every|4th ...] [--verbose] [--rt]
 
 Wire model: the emulator keeps one half-duplex line busy for every packet in turn: the host's
 replyless sync write too (a pty takes it at once, a real line does not), then the read request,
@@ -80,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pin", action="store_true", help="pin the emulator and the loop to different CPUs")
     ap.add_argument("--rt", action="store_true", help="SCHED_FIFO for the loop and the emulator (noted if refused)")
     ap.add_argument("--verbose", action="store_true", help="print every step of the sustained-rate search")
+    ap.add_argument("--only", choices=("write", "every", "4th"), action="append",
+                    help="run only this pattern (repeatable): write every tick, write+read every tick, read every 4th")
     args = ap.parse_args(argv)
 
     emu, bus, setup = open_emulated(args.protocol, wire_timing=True, baud=args.baud, pin=args.pin, rt=args.rt)
@@ -92,6 +95,9 @@ def main(argv: list[str] | None = None) -> int:
             ("write+read every tick", sizes["write"] + sizes["read"], 1),
             ("write, read every 4th", sizes["write"] + sizes["read"] / 4.0, 4),
         ]
+        if args.only:
+            keys = ("write", "every", "4th")
+            patterns = [p for key, p in zip(keys, patterns) if key in args.only]
         print(f"bench_wire: {args.protocol} at {args.baud} baud, {n} servos, Return Delay 0, "
               f"{'fast ' if fast else ''}sync read of Present Position; firmware_sim wire timing; "
               f"{describe()}")
@@ -142,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{'meets' if ratio >= TARGET_RATIO else 'misses'}"
                   f"{'' if sustained is not None else f' (no rate >= {SEARCH_FLOOR:.0%} of the limit kept its schedule)'}",
                   flush=True)
-        print("all patterns meet the target" if ok else "some pattern misses the target on this machine now")
+        print("every pattern run meets the target" if ok else "some pattern misses the target on this machine now")
         print(f"during the run: {describe(whole)} (steal: CPU time the hypervisor gave to other guests)")
     finally:
         close_emulated(emu, bus)

@@ -248,8 +248,14 @@ class Scheduler:
     def deadline(self, slot: int) -> float:
         return self.t0 + slot * self.period
 
-    def next(self, idle: Any = None) -> tuple[int, float]:
-        """Wait for the next slot (running ``idle(deadline)`` in the slack); returns (slot, deadline)."""
+    def next(self, idle: Any = None, keep_next: bool = False) -> tuple[int, float]:
+        """Wait for the next slot (running ``idle(deadline)`` in the slack); returns (slot, deadline).
+
+        ``keep_next``: the tick just run started on time and was already waiting on the bus for its
+        own read when the next deadline passed. That slot then runs (late) even if it is more than a
+        period overdue — on a half-duplex bus its write could not have gone out before the replies
+        anyway — and the next call skips whatever is lost beyond it (that tick is late, so it never
+        keeps its own next). One extra slot at most, so never a burst."""
         nxt = self.slot + 1
         due = self.t0 + nxt * self.period
         now = self.clock.now()
@@ -257,7 +263,7 @@ class Scheduler:
             if idle is not None:
                 idle(due)
             self.clock.sleep_until(due)
-        else:
+        elif not keep_next:
             current = int((now - self.t0) / self.period)
             if current > nxt:
                 self.skipped += current - nxt
@@ -509,8 +515,11 @@ class RealtimeLoop:
                 self._clamped += moved
                 ok = self._write(goals, budget)
             presents = None
+            keep_next = False
             if ok and slot % k_fb == 0 and not self._blind:
                 self._ahead_due = due + period
+                # an on-time tick whose read is out before the next deadline keeps that slot
+                keep_next = late <= tolerance and clock.now() < due + period
                 self._waited = False
                 states = self._read(budget)
                 if states is not None:
@@ -525,7 +534,7 @@ class RealtimeLoop:
             if self.recorder is not None:
                 self.recorder.record(t, target, goals, presents)
             work.append(clock.now() - start)
-            slot, due = self.sched.next(self._idle)
+            slot, due = self.sched.next(self._idle, keep_next)
 
     def _target(self, source: Source, t: float, due: float) -> list[float] | None:
         phase = self._phase

@@ -75,6 +75,53 @@ def test_loop_counts_overruns_as_missed_deadlines():
     assert result.stats["deadlines_met_fraction"] < 1.0
 
 
+def test_keep_next_runs_the_slot_a_read_spilled_into_and_skips_only_beyond_it():
+    clock = VirtualClock()
+    sched = Scheduler(0.01, clock)
+    sched.start()
+    clock.t += 0.025                       # tick 0's read replies came 2.5 periods after its start
+    slot, due = sched.next(keep_next=True)
+    assert slot == 1 and sched.skipped == 0 and due == pytest.approx(0.01)   # runs late, not dropped
+    clock.t += 0.021                       # and now this (late) tick overran too
+    slot, _ = sched.next(keep_next=False)
+    assert slot == 4 and sched.skipped == 2
+
+
+def test_a_slow_read_on_an_on_time_tick_costs_no_slot():
+    """Read every 4th tick: a read whose replies spill over two periods still sends every slot's
+    command (the next tick runs late, counted as missed), instead of dropping one."""
+    clock = VirtualClock(work_s=0.0)
+    bus = FakeBus(shipped_mapping())
+    reads = {"n": 0}
+
+    def on_read(b):
+        reads["n"] += 1
+        if reads["n"] % 5 == 0:
+            clock.t += 0.025    # 2.5 periods on the wire, on every fifth read
+
+    bus.on_read = on_read
+    loop, _, _ = make_loop(bus, clock=clock, feedback_every=4)
+    result = loop.run(ListSource(flex, 1.0))
+    stats = result.stats
+    assert reads["n"] > 25
+    assert stats["skipped_ticks"] == 0
+    assert stats["missed_deadlines"] >= 2 * (reads["n"] // 5)     # the two slots after each slow read
+    assert max(loop._lateness) < 2 * 0.01
+
+
+def test_a_loop_that_is_behind_still_skips_rather_than_bursts():
+    """Every read takes 1.3 periods: keeping the slot after an on-time read must not let lateness
+    pile up. A late tick's read keeps nothing, so slots are skipped and, as without the rule, no
+    tick starts a whole period late (keeping the slot after late ticks too would reach 1.2)."""
+    clock = VirtualClock(work_s=0.0)
+    bus = FakeBus(shipped_mapping())
+    bus.on_read = lambda b: setattr(clock, "t", clock.t + 0.013)
+    loop, _, _ = make_loop(bus, clock=clock)
+    result = loop.run(ListSource(flex, 1.0))
+    assert result.stats["skipped_ticks"] > 10
+    assert max(loop._lateness) < 0.01
+
+
 # -- phases -------------------------------------------------------------------------------------------
 def test_startup_holds_the_present_position_then_ramps_without_a_jump():
     m = shipped_mapping()
