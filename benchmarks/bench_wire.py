@@ -17,15 +17,16 @@ DESIGN.md §5 do. Target: a sustained rate >= 90 % of the limit.
 Method. Each pattern first runs with the limit itself as the target ("at limit": what a loop that
 is asked for too much gets). That number is fair for the uniform patterns, whose every tick costs
 the same: a tick that overruns makes the next start late, and the schedule skips a slot only once
-a whole period is lost, so the achieved rate falls smoothly to 1 / (tick time). It is not fair for
+a whole period is lost, so the achieved rate falls smoothly to 1 / (tick time). It is less fair for
 the mixed pattern: its limit is an average (14 + 5n + read/4 bytes a tick), but a read tick costs
-write + read, which at that rate is 1.92 periods of wire time alone; the tick after it starts 0.92
-of a period late, and any overhead beyond 0.08 of a period makes the schedule skip a whole slot
-(skip-not-burst, a safety rule of the loop), so one tick in four is lost and "at limit" reads 75 %
-however small the overhead. So the figure judged is the *sustained* rate: the highest target,
-searched down from the limit in 2.5 % steps and then refined in 0.5 % steps above the first that
-held, at which the loop keeps its schedule (achieved >= 99.5 % of the target); the ratio printed is
-what it achieved there over the limit. The same rule is applied to all three patterns.
+write + read, 1.92 periods of wire time alone at that rate, so the tick after it always starts
+late (it keeps its slot: the loop does not skip the slot a read spilled into) and the line has no
+idle time left for the host's own delays. So the figure judged is the *sustained* rate: the
+highest target, searched down from the limit in 2.5 % steps and then refined in 0.5 % steps above
+the first that held, at which the loop keeps its schedule (achieved >= 99.5 % of the target); the
+ratio printed is what it achieved there over the limit. The same rule is applied to all three
+patterns. The "missed" column counts late ticks; in the mixed pattern the tick after every read is
+late by design (its write waits for the replies), so about a quarter or more of its ticks are.
 
     .venv/bin/python benchmarks/bench_wire.py [--seconds 10] [--step-seconds 4] [--baud 1000000] [--protocol dynamixel]
                                               [--only write|every|4th ...] [--verbose] [--rt]

@@ -209,6 +209,45 @@ class FeetechBus(SdkBus):
         return self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids)),
                                      ids, start, length, while_waiting)
 
+    def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]]) -> tuple[int, int] | None:
+        """The sync read's status packets, taken as they arrive and checked in place: one read per
+        wake-up for whatever is there (the SDK reads 6 bytes, then the rest, per packet) and no
+        per-byte Python loop, so once the last reply is in little work is left. Exactly the
+        expected packets in order, or the rest goes to the SDK's ``readRx`` from the first packet
+        that is not (with the bytes read so far), so its framing and result codes decide."""
+        port = self._port
+        size = 6 + length
+        total = len(ids) * size
+        tag = length + 2
+        buf = b""
+        taken = 0            # bytes of buf already parsed
+        index = 0
+        n = len(ids)
+        while index < n:
+            chunk = port.readPort(total - index * size - (len(buf) - taken))
+            if not chunk:
+                break        # timed out: the SDK names the servo and the result
+            buf = buf[taken:] + chunk if taken else buf + chunk
+            taken = 0
+            end = size
+            while end <= len(buf):
+                start = end - size
+                if (buf[start] != 0xFF or buf[start + 1] != 0xFF or buf[start + 2] != ids[index]
+                        or buf[start + 3] != tag or buf[start + 4] > 0x7F
+                        or (~sum(buf[start + 2:end - 1]) & 0xFF) != buf[end - 1]):
+                    index = n + 1          # not the expected packet
+                    break
+                out.append((buf[start + 5:end - 1], buf[start + 4]))
+                taken = end
+                index += 1
+                end += size
+        if index == n:
+            return None
+        rest = buf[taken:]
+        if rest:
+            port.pending_input = rest + port.pending_input
+        return super()._take_replies(ids[len(out):], length, out)
+
     # ------------------------------------------------------------------ reboot, torque limit
     def reboot(self, servo_id: int, wait_s: float = 1.0) -> None:
         """Send REBOOT (0x08); servos that ignore it get their torque cycled off, which is how STS

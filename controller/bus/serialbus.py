@@ -159,15 +159,7 @@ class SdkBus(Bus):
                 else:
                     if while_waiting is not None:
                         self._wait_work(while_waiting)
-                    for sid in ids:
-                        data, result, error = ph.readRx(port, sid, length)
-                        if result != 0:
-                            failed = (result, sid)
-                            break
-                        if len(data) != length:
-                            failed = (self.rx_corrupt_code, sid)
-                            break
-                        out.append((bytes(data), error))
+                    failed = self._take_replies(ids, length, out)
             except OSError as err:
                 raise self._port_error(err) from err
             finally:
@@ -176,6 +168,21 @@ class SdkBus(Bus):
             result, sid = failed
             raise self._fail(result, sid, f"sync read of {length} bytes at {start}")
         return out
+
+    def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]]) -> tuple[int, int] | None:
+        """Take each servo's status packet of a sync read, in ``ids`` order, with the SDK's
+        ``readRx``; append ``(data, error byte)`` to ``out``. Returns (SDK result, servo id) of the
+        first missing, short or corrupt reply, or None. A driver may take them faster, as long as
+        anything unexpected still goes through here."""
+        ph, port = self._ph, self._port
+        for sid in ids:
+            data, result, error = ph.readRx(port, sid, length)
+            if result != 0:
+                return result, sid
+            if len(data) != length:
+                return self.rx_corrupt_code, sid
+            out.append((bytes(data), error))
+        return None
 
     @abc.abstractmethod
     def _ping_model(self, servo_id: int) -> int | None:

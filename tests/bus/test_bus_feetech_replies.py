@@ -1,0 +1,109 @@
+"""The Feetech driver's own collection of sync-read replies agrees with the SDK's ``readRx`` loop.
+
+The fast path takes the status packets as they arrive and checks them in place; anything it does
+not expect goes to the SDK from the first packet that is wrong. Both are run here on the same bytes,
+cut into the same random chunks, with random damage: same values, same error bytes, and the same
+failing servo and result code.
+"""
+from __future__ import annotations
+
+import scservo_sdk
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller.bus.feetech import FeetechBus
+from controller.bus.serialbus import SdkBus
+
+
+class ChunkPort:
+    """Serves a byte stream in the given chunk sizes (as a pty or USB adapter hands bytes over);
+    an empty read once the stream is used up is a timeout."""
+
+    def __init__(self, stream: bytes, cuts: list[int]) -> None:
+        self.chunks: list[bytes] = []
+        at = 0
+        for size in cuts:
+            if at >= len(stream):
+                break
+            self.chunks.append(stream[at:at + size])
+            at += size
+        if at < len(stream):
+            self.chunks.append(stream[at:])
+        self.pending_input = b""
+        self.reads = 0
+        self.is_using = False
+
+    def readPort(self, length: int) -> bytes:  # noqa: N802 (SDK name)
+        self.reads += 1
+        if self.pending_input:
+            data, self.pending_input = self.pending_input[:length], self.pending_input[length:]
+            return data
+        if not self.chunks:
+            return b""
+        chunk = self.chunks.pop(0)
+        if len(chunk) > length:
+            self.chunks.insert(0, chunk[length:])
+            chunk = chunk[:length]
+        return chunk
+
+    def isPacketTimeout(self) -> bool:  # noqa: N802
+        return not self.chunks and not self.pending_input
+
+
+def status_packet(sid: int, error: int, data: bytes) -> bytes:
+    body = bytes([sid, len(data) + 2, error]) + data
+    return b"\xff\xff" + body + bytes([~sum(body) & 0xFF])
+
+
+def collect(fast: bool, stream: bytes, cuts: list[int], ids: list[int], length: int):
+    bus = FeetechBus("/dev/null", ids=ids, models="STS3215")
+    bus._ph = scservo_sdk.PacketHandler(0)
+    bus._port = port = ChunkPort(stream, cuts)
+    out: list[tuple[bytes, int]] = []
+    take = bus._take_replies if fast else (lambda i, n, o: SdkBus._take_replies(bus, i, n, o))
+    failed = take(ids, length, out)
+    return [(bytes(d), e) for d, e in out], failed, port
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.data())
+def test_fast_collection_matches_the_sdk(draw: st.DataObject) -> None:
+    ids = draw.draw(st.lists(st.integers(1, 20), min_size=1, max_size=15, unique=True))
+    length = draw.draw(st.sampled_from([2, 4, 6]))
+    packets = [status_packet(sid, draw.draw(st.sampled_from([0, 0, 0, 0x20, 0x7F])),
+                             draw.draw(st.binary(min_size=length, max_size=length))) for sid in ids]
+    stream = bytearray(b"".join(packets))
+    damage = draw.draw(st.sampled_from(["none", "flip", "cut", "drop", "junk", "swap"]))
+    if damage == "flip" and stream:
+        at = draw.draw(st.integers(0, len(stream) - 1))
+        stream[at] ^= draw.draw(st.integers(1, 255))
+    elif damage == "cut":
+        del stream[draw.draw(st.integers(0, len(stream) - 1)):]
+    elif damage == "drop":
+        k = draw.draw(st.integers(0, len(ids) - 1))
+        stream = bytearray(b"".join(p for i, p in enumerate(packets) if i != k))
+    elif damage == "junk":
+        at = draw.draw(st.integers(0, len(stream)))
+        stream[at:at] = draw.draw(st.binary(min_size=1, max_size=5))
+    elif damage == "swap" and len(ids) > 1:
+        k = draw.draw(st.integers(0, len(ids) - 2))
+        packets[k], packets[k + 1] = packets[k + 1], packets[k]
+        stream = bytearray(b"".join(packets))
+    cuts = draw.draw(st.lists(st.integers(1, 40), max_size=40))
+    fast_out, fast_failed, _ = collect(True, bytes(stream), cuts, ids, length)
+    sdk_out, sdk_failed, _ = collect(False, bytes(stream), cuts, ids, length)
+    assert fast_failed == sdk_failed
+    assert fast_out == sdk_out
+    if damage == "none":
+        assert fast_failed is None and len(fast_out) == len(ids)
+
+
+def test_whole_replies_take_one_read_each_wake_up() -> None:
+    """Fifteen replies that arrive together are taken in one read (the SDK makes two per packet)."""
+    ids = list(range(1, 16))
+    stream = b"".join(status_packet(sid, 0, bytes([sid, 0])) for sid in ids)
+    out, failed, port = collect(True, stream, [len(stream)], ids, 2)
+    assert failed is None and [d for d, _ in out] == [bytes([sid, 0]) for sid in ids]
+    assert port.reads == 1
+    _, _, sdk_port = collect(False, stream, [len(stream)], ids, 2)
+    assert sdk_port.reads == 2 * len(ids)
