@@ -28,6 +28,7 @@ from scservo_sdk.port_handler import PortHandler
 from scservo_sdk.protocol_packet_handler import PKT_ID, PKT_INSTRUCTION, PKT_LENGTH
 
 from controller.bus.base import BusError, ServoInfo
+from controller.bus.feetech_packets import PrebuiltFeetechHandler
 from controller.bus.sdkport import QuietPortMixin
 from controller.bus.serialbus import SdkBus
 from controller.bus.tables import Reg, ServoModel
@@ -110,7 +111,8 @@ class FeetechBus(SdkBus):
         return FeetechPort(name)
 
     def _make_packet_handler(self) -> Any:
-        return scservo_sdk.PacketHandler(self.end)
+        scservo_sdk.PacketHandler(self.end)   # sets the SDK's byte-order global, as its constructor does
+        return PrebuiltFeetechHandler()
 
     def _result_kind(self, result: int) -> str:
         if result == sd.COMM_RX_TIMEOUT:

@@ -1,9 +1,10 @@
-"""The Feetech driver's own collection of sync-read replies agrees with the SDK's ``readRx`` loop.
+"""The Feetech driver's fast paths agree with scservo_sdk's own code.
 
-The fast path takes the status packets as they arrive and checks them in place; anything it does
-not expect goes to the SDK from the first packet that is wrong. Both are run here on the same bytes,
-cut into the same random chunks, with random damage: same values, same error bytes, and the same
-failing servo and result code.
+Replies: the driver takes the status packets as they arrive and checks them in place; anything it
+does not expect goes to the SDK from the first packet that is wrong. Both are run here on the same
+bytes, cut into the same random chunks, with random damage: same values, same error bytes, and the
+same failing servo and result code. Packets: the prebuilt sync write and cached sync-read request
+are the bytes the SDK writes, with the same result codes on a busy port or a short write.
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controller.bus.feetech import FeetechBus
+from controller.bus.feetech_packets import PrebuiltFeetechHandler
 from controller.bus.serialbus import SdkBus
 
 
@@ -107,3 +109,63 @@ def test_whole_replies_take_one_read_each_wake_up() -> None:
     assert port.reads == 1
     _, _, sdk_port = collect(False, stream, [len(stream)], ids, 2)
     assert sdk_port.reads == 2 * len(ids)
+
+
+class WritePort:
+    """Records what is written; ``short`` makes every write lose its last byte."""
+
+    def __init__(self, busy: bool = False, short: bool = False) -> None:
+        self.is_using = busy
+        self.short = short
+        self.written: list[bytes] = []
+        self.cleared = 0
+        self.timeout: int | None = None
+
+    def clearPort(self) -> None:  # noqa: N802
+        self.cleared += 1
+
+    def writePort(self, packet) -> int:  # noqa: N802
+        data = bytes(packet)
+        self.written.append(data)
+        return len(data) - 1 if self.short else len(data)
+
+    def setPacketTimeout(self, n: int) -> None:  # noqa: N802
+        self.timeout = n
+
+
+def _both(call):
+    """``call(handler, port)`` on the SDK's handler and the prebuilt one, per port condition."""
+    results = []
+    for busy, short in ((False, False), (True, False), (False, True)):
+        ports = [WritePort(busy, short), WritePort(busy, short)]
+        codes = [call(scservo_sdk.PacketHandler(0), ports[0]), call(PrebuiltFeetechHandler(), ports[1])]
+        results.append((codes, ports))
+    return results
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 255), st.integers(1, 8), st.lists(st.integers(0, 255), max_size=260), st.data())
+def test_prebuilt_sync_write_is_the_sdks(start: int, size: int, param: list[int], draw: st.DataObject) -> None:
+    count = draw.draw(st.integers(0, len(param)))
+    for (sdk_code, ours_code), (sdk_port, our_port) in _both(
+            lambda h, p: h.syncWriteTxOnly(p, start, size, param, count)):
+        assert ours_code == sdk_code
+        assert our_port.written == sdk_port.written
+        assert our_port.is_using == sdk_port.is_using
+        assert our_port.cleared == sdk_port.cleared
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 255), st.integers(1, 40), st.lists(st.integers(1, 253), max_size=250, unique=True))
+def test_cached_sync_read_request_is_the_sdks(start: int, size: int, ids: list[int]) -> None:
+    def twice(h, p):      # the second request comes from the cache (the reply would free the port)
+        busy = p.is_using
+        first = h.syncReadTx(p, start, size, ids, len(ids))
+        p.is_using = busy
+        return first, h.syncReadTx(p, start, size, ids, len(ids))
+
+    for (sdk_code, ours_code), (sdk_port, our_port) in _both(twice):
+        assert ours_code == sdk_code
+        assert our_port.written == sdk_port.written
+        assert our_port.timeout == sdk_port.timeout
+        assert our_port.is_using == sdk_port.is_using
