@@ -101,6 +101,20 @@ class StateDecoder:
         self._i_temp = slot.get(Reg.PRESENT_TEMPERATURE)
         self._i_moving = slot.get(Reg.MOVING)
         self._error_names = model.table.error_names
+        # decode_many's plan: the words read as word × scale, and the sign-magnitude fix of the
+        # position word apart from the others (a position-only read then needs no list copy)
+        scaled: list[tuple[str, int, float]] = []
+        if self._i_vel is not None:
+            scaled.append(("velocity", self._i_vel, self._vel_scale))
+        if self._i_cur is not None and self._want_current:
+            scaled.append(("current_ma", self._i_cur, self._cur_scale))
+        if self._i_load is not None:
+            scaled.append(("load", self._i_load, self._load_scale))
+        if self._i_volt is not None:
+            scaled.append(("voltage_v", self._i_volt, self._volt_scale))
+        self._scaled = tuple(scaled)
+        self._pos_fix = next((f for f in self._signmag_fix if f[0] == self._i_pos), None)
+        self._other_fixes = tuple(f for f in self._signmag_fix if f[0] != self._i_pos)
         # Every ServoState field, None where this block does not carry it; decode fills in the rest.
         self._template: dict[str, object] = {
             "id": 0, "position": 0, "velocity": None, "load": None, "current_ma": None, "voltage_v": None,
@@ -135,16 +149,24 @@ class StateDecoder:
         hardware-error bits of a non-zero status. Same states as ``decode_from`` one by one, with the
         per-field lookups done once per packet instead of once per servo."""
         unpack_from, template, new = self._unpack_from, self._template, servo_state_from
-        i_pos = self._i_pos
-        simple = (not self._signmag_fix and self._i_vel is None and self._i_cur is None and self._i_load is None
-                  and self._i_volt is None and self._i_temp is None and self._i_moving is None)
+        i_pos, pos_fix, fixes, scaled = self._i_pos, self._pos_fix, self._other_fixes, self._scaled
+        if pos_fix is not None:
+            _, pos_mask, pos_sign, pos_magnitude = pos_fix
+        i_cur = self._i_cur if self._load_from_current else None
+        cur_scale, stall_ma = self._cur_scale, self._stall_ma
+        i_temp, i_moving = self._i_temp, self._i_moving
+        names = self._error_names
         out: dict[int, ServoState] = {}
-        if simple:      # position only (what a fast feedback loop asks for)
-            names = self._error_names
-            for sid, (offset, status) in zip(ids, parts):
+        if not (fixes or scaled or i_cur is not None or i_temp is not None or i_moving is not None):
+            for sid, (offset, status) in zip(ids, parts):    # position only (a fast feedback loop)
                 v = template.copy()
                 v["id"] = sid
-                v["position"] = unpack_from(buffer, offset)[i_pos]
+                position = unpack_from(buffer, offset)[i_pos]
+                if pos_fix is not None:
+                    position &= pos_mask
+                    if position & pos_sign:
+                        position = -(position & pos_magnitude)
+                v["position"] = position
                 if status:
                     bits = alarm_bits(sid, status)
                     if bits:
@@ -152,9 +174,35 @@ class StateDecoder:
                         v["errors"] = names(bits)
                 out[sid] = new(v)
             return out
-        build = self._build
         for sid, (offset, status) in zip(ids, parts):
-            out[sid] = build(sid, unpack_from(buffer, offset), alarm_bits(sid, status) if status else 0)
+            w: tuple[int, ...] | list[int] = unpack_from(buffer, offset)
+            if fixes:
+                w = list(w)
+                for i, mask, sign, magnitude in fixes:
+                    raw = w[i] & mask
+                    w[i] = -(raw & magnitude) if raw & sign else raw
+            v = template.copy()
+            v["id"] = sid
+            position = w[i_pos]
+            if pos_fix is not None:
+                position &= pos_mask
+                if position & pos_sign:
+                    position = -(position & pos_magnitude)
+            v["position"] = position
+            for name, i, scale in scaled:
+                v[name] = w[i] * scale
+            if i_cur is not None:
+                v["load"] = w[i_cur] * cur_scale / stall_ma     # as _build: current, then / stall
+            if i_temp is not None:
+                v["temperature_c"] = float(w[i_temp])
+            if i_moving is not None:
+                v["moving"] = bool(w[i_moving])
+            if status:
+                bits = alarm_bits(sid, status)
+                if bits:
+                    v["error_bits"] = bits
+                    v["errors"] = names(bits)
+            out[sid] = new(v)
         return out
 
     def _build(self, servo_id: int, words: tuple[int, ...], error_bits: int) -> ServoState:

@@ -106,17 +106,18 @@ def test_a_whole_packet_decodes_as_its_blocks_one_by_one(model, fields) -> None:
     alarm bits included, for random block contents at the offsets a packet puts them."""
     import random
 
-    rng = random.Random(3)
     dec = StateDecoder(model, fields)
     ids = [1, 4, 7, 9, 12]
     stride = dec.length + 4
-    buffer = bytes(rng.randrange(256) for _ in range(8 + stride * len(ids)))
-    parts = [(10 + i * stride, rng.choice([0, 0, 0x80, 0x05])) for i in range(len(ids))]
-    bits = {sid: rng.choice([0, 0b100000, 0b1]) for sid in ids}
+    for seed in range(40):
+        rng = random.Random(seed)
+        buffer = bytes(rng.randrange(256) for _ in range(8 + stride * len(ids)))
+        parts = [(10 + i * stride, rng.choice([0, 0, 0x80, 0x05])) for i in range(len(ids))]
+        bits = {sid: rng.choice([0, 0b100000, 0b1]) for sid in ids}
 
-    def alarm_bits(sid: int, status: int) -> int:
-        return bits[sid]
+        def alarm_bits(sid: int, status: int) -> int:
+            return bits[sid]
 
-    one_by_one = {sid: dec.decode_from(sid, buffer, offset, alarm_bits(sid, status) if status else 0)
-                  for sid, (offset, status) in zip(ids, parts)}
-    assert dec.decode_many(ids, buffer, parts, alarm_bits) == one_by_one
+        one_by_one = {sid: dec.decode_from(sid, buffer, offset, alarm_bits(sid, status) if status else 0)
+                      for sid, (offset, status) in zip(ids, parts)}
+        assert dec.decode_many(ids, buffer, parts, alarm_bits) == one_by_one
