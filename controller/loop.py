@@ -481,39 +481,47 @@ class RealtimeLoop:
             start = clock.now()
             dt = (slot - prev_slot) * period
             prev_slot = slot
-            t = due - self._t_motion0
-            self._sample_t = t
+            budget = due + period - cfg.retry_margin_s
+            ready = self._fire_ready(dt)
+            if ready is not None:
+                # the command prepared for this slot is certainly what the tick would send: write it
+                # first, the deadline's bookkeeping after (cold code after a sleep is slow)
+                ok = self._write(ready.goals, budget, ready.wire)
+                t, target, goals = ready.t, ready.target, ready.goals
+                self._command = ready.command
+                self._clamped += ready.moved
+            else:
+                t = due - self._t_motion0
+                self._sample_t = t
+                request = self._stop_request
+                if request is not None and self._phase in ("startup", "run"):
+                    self._begin_stop(request, None)
+                elif self._phase == "stopping" and self._signals_seen > 1 and self._fault is None:
+                    raise _Abort()   # a second Ctrl-C: skip the rest of the ramp, go to the exit action
 
-            request = self._stop_request
-            if request is not None and self._phase in ("startup", "run"):
-                self._begin_stop(request, None)
-            elif self._phase == "stopping" and self._signals_seen > 1 and self._fault is None:
-                raise _Abort()   # a second Ctrl-C: skip the rest of the ramp, go to the exit action
-
-            target = self._target(source, t, due)
-            if target is None:
-                return   # the run is over; this slot did no work and is not counted
-            t = self._sample_t   # the motion time the target was sampled at (see _target)
+                target = self._target(source, t, due)
+                if target is None:
+                    return   # the run is over; this slot did no work and is not counted
+                t = self._sample_t   # the motion time the target was sampled at (see _target)
+                ready = self._take_prepared(t, dt)
+                if ready is not None:
+                    target, command, goals = ready.target, ready.command, ready.goals
+                    self._command = command
+                    self._clamped += ready.moved
+                    ok = self._write(goals, budget, ready.wire)
+                else:
+                    self.safety.update_ceilings(self._command, dt)
+                    self.safety.apply_ceilings(target)
+                    command = self.slew.step(target, dt)
+                    self._command = command
+                    goals, moved = self.mapping.clamp(self.mapping.goal_ticks(command))
+                    self._clamped += moved
+                    ok = self._write(goals, budget)
             late = start - due
             starts.append(start)
             lateness.append(late)
             if late > tolerance:
                 self._missed += 1
-            budget = due + period - cfg.retry_margin_s
-            ready = self._take_prepared(t, dt)
-            if ready is not None:
-                target, command, goals = ready.target, ready.command, ready.goals
-                self._command = command
-                self._clamped += ready.moved
-                ok = self._write(goals, budget, ready.wire)
-            else:
-                self.safety.update_ceilings(self._command, dt)
-                self.safety.apply_ceilings(target)
-                command = self.slew.step(target, dt)
-                self._command = command
-                goals, moved = self.mapping.clamp(self.mapping.goal_ticks(command))
-                self._clamped += moved
-                ok = self._write(goals, budget)
             presents = None
             keep_next = False
             if ok and slot % k_fb == 0 and not self._blind:
@@ -646,6 +654,21 @@ class RealtimeLoop:
             return
         self._prepared = _Prepared(t, dt, target, command, goals, moved, wire, base, undo)
 
+    def _fire_ready(self, dt: float) -> _Prepared | None:
+        """The prepared command, taken, if this tick is certain to send it — plain playback, no stop
+        requested, its sample the one waiting for this tick, its slew step this tick's — so the
+        tick can write it before anything else. Else None and the tick runs its usual course
+        (which still uses the prepared command wherever ``_take_prepared`` finds it valid)."""
+        ready, pre = self._prepared, self._prefetched
+        if (ready is None or pre is None or pre[0] != ready.t or ready.dt != dt or self._phase != "run"
+                or self._stop_request is not None or ready.base_command is not self._command
+                or not self.safety.ceilings_idle):
+            return None
+        self._prefetched = self._prepared = None
+        self._sample_t = ready.t
+        self.prepared_used += 1
+        return ready
+
     def _take_prepared(self, t: float, dt: float) -> _Prepared | None:
         """The prepared command if it is still exactly what this tick would compute, else None (and
         its slew step undone)."""
@@ -703,17 +726,17 @@ class RealtimeLoop:
     # -- bus I/O with retries inside the tick budget ------------------------------------------------
     def _write(self, goals: list[int], budget: float, prepared: PreparedGoals | None = None) -> bool:
         """Write goals (or the packet prepared for them, once; a retry encodes afresh)."""
-        payload = dict(zip(self.ids, goals)) if prepared is None else prepared.goals
-        first = [prepared]
-
-        def write() -> None:
-            ready, first[0] = first[0], None
-            if ready is not None:
-                self.bus.write_prepared(ready)
-            else:
-                self.guard.write_goals(payload)
-
-        ok, _ = self._attempt(write, budget, writing=True)
+        if prepared is not None:
+            payload = prepared.goals
+            try:
+                self.bus.write_prepared(prepared)
+                ok = True
+            except BusError as err:
+                ok = self._may_retry(err, budget, writing=True) and \
+                    self._attempt(lambda: self.guard.write_goals(payload), budget, writing=True)[0]
+        else:
+            payload = dict(zip(self.ids, goals))
+            ok = self._attempt(lambda: self.guard.write_goals(payload), budget, writing=True)[0]
         if ok:
             self._last_goals = payload
         return ok
@@ -732,12 +755,18 @@ class RealtimeLoop:
             try:
                 return True, call()
             except BusError as err:
-                self._bus_errors += 1
-                if self.clock.now() < budget:
-                    self._retries += 1
-                    continue
-                self._tick_failed(err, writing)
-                return False, None
+                if not self._may_retry(err, budget, writing):
+                    return False, None
+
+    def _may_retry(self, err: BusError, budget: float, writing: bool) -> bool:
+        """Count a failed transaction; True if the tick's budget allows another try, else the
+        tick has failed (``_tick_failed``)."""
+        self._bus_errors += 1
+        if self.clock.now() < budget:
+            self._retries += 1
+            return True
+        self._tick_failed(err, writing)
+        return False
 
     def _tick_failed(self, err: BusError, writing: bool) -> None:
         self._failed_ticks += 1
