@@ -534,7 +534,8 @@ class RealtimeLoop:
                     # safety first, on the critical path; the Feedback is built off it (_digest)
                     self._judge(clock.now(), states)
                     self._undigested = (states, t)
-                    presents = [states[sid].position if sid in states else "" for sid in self.ids]
+                    if self.recorder is not None:
+                        presents = [states[sid].position if sid in states else "" for sid in self.ids]
                 else:
                     ok = False
             if ok:
