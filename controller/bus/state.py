@@ -47,6 +47,13 @@ def registers_for(model: ServoModel, fields: Iterable[StateField]) -> list[Regis
     return sorted(regs.values(), key=lambda r: r.address)
 
 
+def _mark_alarm(values: dict[str, object], bits: int, names: Callable[[int], tuple[str, ...]]) -> None:
+    """Put a non-zero status's hardware-error bits and their names into a state's field dict."""
+    if bits:
+        values["error_bits"] = bits
+        values["errors"] = names(bits)
+
+
 class StateDecoder:
     """Turns one servo's raw block (bytes from a sync read) into a ``ServoState``."""
 
@@ -101,8 +108,8 @@ class StateDecoder:
         self._i_temp = slot.get(Reg.PRESENT_TEMPERATURE)
         self._i_moving = slot.get(Reg.MOVING)
         self._error_names = model.table.error_names
-        # decode_many's plan: the words read as word × scale, and the sign-magnitude fix of the
-        # position word apart from the others (a position-only read then needs no list copy)
+        # decode_many's plan: the words read as word × scale, and whether a block is the position
+        # alone (then its sign-magnitude fix, if any, is done in place, without a list copy)
         scaled: list[tuple[str, int, float]] = []
         if self._i_vel is not None:
             scaled.append(("velocity", self._i_vel, self._vel_scale))
@@ -114,7 +121,9 @@ class StateDecoder:
             scaled.append(("voltage_v", self._i_volt, self._volt_scale))
         self._scaled = tuple(scaled)
         self._pos_fix = next((f for f in self._signmag_fix if f[0] == self._i_pos), None)
-        self._other_fixes = tuple(f for f in self._signmag_fix if f[0] != self._i_pos)
+        self._position_only = not (
+            any(f[0] != self._i_pos for f in self._signmag_fix) or scaled or self._load_from_current
+            or self._i_temp is not None or self._i_moving is not None)
         # Every ServoState field, None where this block does not carry it; decode fills in the rest.
         self._template: dict[str, object] = {
             "id": 0, "position": 0, "velocity": None, "load": None, "current_ma": None, "voltage_v": None,
@@ -149,16 +158,13 @@ class StateDecoder:
         hardware-error bits of a non-zero status. Same states as ``decode_from`` one by one, with the
         per-field lookups done once per packet instead of once per servo."""
         unpack_from, template, new = self._unpack_from, self._template, servo_state_from
-        i_pos, pos_fix, fixes, scaled = self._i_pos, self._pos_fix, self._other_fixes, self._scaled
-        if pos_fix is not None:
-            _, pos_mask, pos_sign, pos_magnitude = pos_fix
-        i_cur = self._i_cur if self._load_from_current else None
-        cur_scale, stall_ma = self._cur_scale, self._stall_ma
-        i_temp, i_moving = self._i_temp, self._i_moving
-        names = self._error_names
+        i_pos, names = self._i_pos, self._error_names
         out: dict[int, ServoState] = {}
-        if not (fixes or scaled or i_cur is not None or i_temp is not None or i_moving is not None):
-            for sid, (offset, status) in zip(ids, parts):    # position only (a fast feedback loop)
+        if self._position_only:      # what a fast feedback loop asks for
+            pos_fix = self._pos_fix
+            if pos_fix is not None:
+                _, pos_mask, pos_sign, pos_magnitude = pos_fix
+            for sid, (offset, status) in zip(ids, parts):
                 v = template.copy()
                 v["id"] = sid
                 position = unpack_from(buffer, offset)[i_pos]
@@ -168,12 +174,13 @@ class StateDecoder:
                         position = -(position & pos_magnitude)
                 v["position"] = position
                 if status:
-                    bits = alarm_bits(sid, status)
-                    if bits:
-                        v["error_bits"] = bits
-                        v["errors"] = names(bits)
+                    _mark_alarm(v, alarm_bits(sid, status), names)
                 out[sid] = new(v)
             return out
+        fixes, scaled = self._signmag_fix, self._scaled
+        i_cur = self._i_cur if self._load_from_current else None
+        cur_scale, stall_ma = self._cur_scale, self._stall_ma
+        i_temp, i_moving = self._i_temp, self._i_moving
         for sid, (offset, status) in zip(ids, parts):
             w: tuple[int, ...] | list[int] = unpack_from(buffer, offset)
             if fixes:
@@ -183,12 +190,7 @@ class StateDecoder:
                     w[i] = -(raw & magnitude) if raw & sign else raw
             v = template.copy()
             v["id"] = sid
-            position = w[i_pos]
-            if pos_fix is not None:
-                position &= pos_mask
-                if position & pos_sign:
-                    position = -(position & pos_magnitude)
-            v["position"] = position
+            v["position"] = w[i_pos]
             for name, i, scale in scaled:
                 v[name] = w[i] * scale
             if i_cur is not None:
@@ -198,10 +200,7 @@ class StateDecoder:
             if i_moving is not None:
                 v["moving"] = bool(w[i_moving])
             if status:
-                bits = alarm_bits(sid, status)
-                if bits:
-                    v["error_bits"] = bits
-                    v["errors"] = names(bits)
+                _mark_alarm(v, alarm_bits(sid, status), names)
             out[sid] = new(v)
         return out
 
@@ -231,7 +230,5 @@ class StateDecoder:
             v["temperature_c"] = float(w[self._i_temp])
         if self._i_moving is not None:
             v["moving"] = bool(w[self._i_moving])
-        if error_bits:
-            v["error_bits"] = error_bits
-            v["errors"] = self._error_names(error_bits)
+        _mark_alarm(v, error_bits, self._error_names)
         return servo_state_from(v)
