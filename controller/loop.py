@@ -486,10 +486,8 @@ class RealtimeLoop:
             if ready is not None:
                 # the command prepared for this slot is certainly what the tick would send: write it
                 # first, the deadline's bookkeeping after (cold code after a sleep is slow)
-                ok = self._write(ready.goals, budget, ready.wire)
+                ok = self._send_prepared(ready, budget)
                 t, target, goals = ready.t, ready.target, ready.goals
-                self._command = ready.command
-                self._clamped += ready.moved
             else:
                 t = due - self._t_motion0
                 self._sample_t = t
@@ -505,10 +503,8 @@ class RealtimeLoop:
                 t = self._sample_t   # the motion time the target was sampled at (see _target)
                 ready = self._take_prepared(t, dt)
                 if ready is not None:
-                    target, command, goals = ready.target, ready.command, ready.goals
-                    self._command = command
-                    self._clamped += ready.moved
-                    ok = self._write(goals, budget, ready.wire)
+                    ok = self._send_prepared(ready, budget)
+                    target, goals = ready.target, ready.goals
                 else:
                     self.safety.update_ceilings(self._command, dt)
                     self.safety.apply_ceilings(target)
@@ -661,14 +657,19 @@ class RealtimeLoop:
         tick can write it before anything else. Else None and the tick runs its usual course
         (which still uses the prepared command wherever ``_take_prepared`` finds it valid)."""
         ready, pre = self._prepared, self._prefetched
-        if (ready is None or pre is None or pre[0] != ready.t or ready.dt != dt or self._phase != "run"
-                or self._stop_request is not None or ready.base_command is not self._command
-                or not self.safety.ceilings_idle):
+        if ready is None or pre is None or self._stop_request is not None or not self._matches(ready, pre[0], dt):
             return None
         self._prefetched = self._prepared = None
         self._sample_t = ready.t
         self.prepared_used += 1
         return ready
+
+    def _matches(self, ready: _Prepared, t: float, dt: float) -> bool:
+        """Whether the prepared command is exactly what a tick sampled at ``t`` with slew step ``dt``
+        would compute: same sample and step, still playing, nothing reset the command it stepped
+        from, back-off ceilings idle."""
+        return (ready.t == t and ready.dt == dt and self._phase == "run" and ready.base_command is self._command
+                and self.safety.ceilings_idle)
 
     def _take_prepared(self, t: float, dt: float) -> _Prepared | None:
         """The prepared command if it is still exactly what this tick would compute, else None (and
@@ -676,8 +677,7 @@ class RealtimeLoop:
         ready = self._prepared
         if ready is None:
             return None
-        if (ready.t == t and ready.dt == dt and self._phase == "run" and ready.base_command is self._command
-                and self.safety.ceilings_idle):
+        if self._matches(ready, t, dt):
             self._prepared = None
             self.prepared_used += 1
             return ready
@@ -725,6 +725,13 @@ class RealtimeLoop:
         return out
 
     # -- bus I/O with retries inside the tick budget ------------------------------------------------
+    def _send_prepared(self, ready: _Prepared, budget: float) -> bool:
+        """Write a prepared command. It becomes the loop's command first, as a computed one does, so
+        a stop begun by a failed write ramps from it."""
+        self._command = ready.command
+        self._clamped += ready.moved
+        return self._write(ready.goals, budget, ready.wire)
+
     def _write(self, goals: list[int], budget: float, prepared: PreparedGoals | None = None) -> bool:
         """Write goals (or the packet prepared for them, once; a retry encodes afresh)."""
         if prepared is not None:
