@@ -25,6 +25,7 @@ from controller.bus.base import BusError, ServoInfo
 from controller.bus.dxlcrc import PrebuiltPacketHandler
 from controller.bus.sdkport import QuietPortMixin
 from controller.bus.serialbus import SdkBus
+from controller.bus.state import BlockSink
 from controller.bus.tables import Reg, ServoModel
 
 ERRBIT_ALERT = 0x80
@@ -126,12 +127,17 @@ class DynamixelBus(SdkBus):
 
     # ------------------------------------------------------------------ sync read
     def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
-                       while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
+                       while_waiting: Callable[[], None] | None = None,
+                       on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
         if self.fast_read:
-            return self._fast_sync_read(ids, start, length, while_waiting)
+            out = self._fast_sync_read(ids, start, length, while_waiting)
+            if on_reply is not None:
+                for sid, (data, error) in zip(ids, out):
+                    on_reply(sid, data, 0, error)
+            return out
         ph, port = self._ph, self._port
         out = self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids), False),
-                                    ids, start, length, while_waiting)
+                                    ids, start, length, while_waiting, on_reply)
         for sid, (_, error) in zip(ids, out):
             problem = self._command_error(error)
             if problem:
@@ -139,11 +145,14 @@ class DynamixelBus(SdkBus):
                 raise BusError(f"servo {sid}: sync read refused: {problem}", servo_id=sid)
         return out
 
-    def _sync_read_blocks(self, ids: Sequence[int], start: int, length: int,
-                          while_waiting: Callable[[], None] | None = None) -> tuple[bytes, list[tuple[int, int]]]:
-        if self.fast_read:
-            return self._fast_sync_read_blocks(ids, start, length, while_waiting)
-        return super()._sync_read_blocks(ids, start, length, while_waiting)
+    def _sync_read_each(self, ids: Sequence[int], start: int, length: int,
+                        while_waiting: Callable[[], None] | None, on_reply: BlockSink) -> None:
+        if not self.fast_read:
+            super()._sync_read_each(ids, start, length, while_waiting, on_reply)
+            return
+        buffer, parts = self._fast_sync_read_blocks(ids, start, length, while_waiting)
+        for sid, (offset, error) in zip(ids, parts):     # the one packet, in place
+            on_reply(sid, buffer, offset, error)
 
     def _fast_sync_read(self, ids: Sequence[int], start: int, length: int,
                         while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:

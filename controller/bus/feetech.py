@@ -31,6 +31,7 @@ from controller.bus.base import BusError, ServoInfo
 from controller.bus.feetech_packets import PrebuiltFeetechHandler
 from controller.bus.sdkport import QuietPortMixin
 from controller.bus.serialbus import SdkBus
+from controller.bus.state import BlockSink
 from controller.bus.tables import Reg, ServoModel
 from controller.errors import UserError
 
@@ -206,17 +207,21 @@ class FeetechBus(SdkBus):
 
     # ------------------------------------------------------------------ sync read
     def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
-                       while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
+                       while_waiting: Callable[[], None] | None = None,
+                       on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
         ph, port = self._ph, self._port
         return self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids)),
-                                     ids, start, length, while_waiting)
+                                     ids, start, length, while_waiting, on_reply)
 
-    def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]]) -> tuple[int, int] | None:
+    def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]],
+                      on_reply: BlockSink | None = None) -> tuple[int, int] | None:
         """The sync read's status packets, taken as they arrive and checked in place: one read per
         wake-up for whatever is there (the SDK reads 6 bytes, then the rest, per packet) and no
-        per-byte Python loop, so once the last reply is in little work is left. Exactly the
-        expected packets in order, or the rest goes to the SDK's ``readRx`` from the first packet
-        that is not (with the bytes read so far), so its framing and result codes decide."""
+        per-byte Python loop; each checked block goes to ``on_reply`` at once, so the states are
+        decoded while the later replies are still on the wire and once the last is in little work
+        is left. Exactly the expected packets in order, or the rest goes to the SDK's ``readRx``
+        from the first packet that is not (with the bytes read so far), so its framing and result
+        codes decide."""
         port = self._port
         size = 6 + length
         total = len(ids) * size
@@ -239,7 +244,10 @@ class FeetechBus(SdkBus):
                         or (~sum(buf[start + 2:end - 1]) & 0xFF) != buf[end - 1]):
                     index = n + 1          # not the expected packet
                     break
-                out.append((buf[start + 5:end - 1], buf[start + 4]))
+                status = buf[start + 4]
+                out.append((buf[start + 5:end - 1], status))
+                if on_reply is not None:
+                    on_reply(ids[index], buf, start + 5, status)
                 taken = end
                 index += 1
                 end += size
@@ -248,7 +256,7 @@ class FeetechBus(SdkBus):
         rest = buf[taken:]
         if rest:
             port.pending_input = rest + port.pending_input
-        return super()._take_replies(ids[len(out):], length, out)
+        return super()._take_replies(ids[len(out):], length, out, on_reply)
 
     # ------------------------------------------------------------------ reboot, torque limit
     def reboot(self, servo_id: int, wait_s: float = 1.0) -> None:

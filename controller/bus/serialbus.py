@@ -45,7 +45,7 @@ from controller.bus.base import (
 from controller.bus.codecs import Encoding
 from controller.bus.latency import check_latency_timer, read_latency_timer_ms
 from controller.bus.sdkport import DEFAULT_MARGIN_MS, PTY_MARGIN_MS
-from controller.bus.state import StateDecoder
+from controller.bus.state import BlockSink, StateDecoder
 from controller.bus.tables import Area, OperatingMode, Reg, ServoModel, TableRegistry, default_registry
 from controller.errors import UserError
 
@@ -142,11 +142,13 @@ class SdkBus(Bus):
     rx_corrupt_code: int = -1
 
     def _read_each_reply(self, send_request: Callable[[], int], ids: Sequence[int], start: int,
-                         length: int, while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
+                         length: int, while_waiting: Callable[[], None] | None = None,
+                         on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
         """A sync read whose replies come one status packet per servo, in request order: send the
         request (``send_request`` returns the SDK result), run ``while_waiting``, then take each
         servo's reply. The first missing, short or corrupt reply raises BusError naming that servo;
-        ``is_using`` is cleared either way. Returns ``(data, error byte)`` per servo."""
+        ``is_using`` is cleared either way. Returns ``(data, error byte)`` per servo; ``on_reply``,
+        if given, also gets each one as soon as it is checked (see ``BlockSink``)."""
         ph, port = self._ph, self._port
         out: list[tuple[bytes, int]] = []
         failed: tuple[int, int | None] | None = None
@@ -159,7 +161,7 @@ class SdkBus(Bus):
                 else:
                     if while_waiting is not None:
                         self._wait_work(while_waiting)
-                    failed = self._take_replies(ids, length, out)
+                    failed = self._take_replies(ids, length, out, on_reply)
             except OSError as err:
                 raise self._port_error(err) from err
             finally:
@@ -169,11 +171,12 @@ class SdkBus(Bus):
             raise self._fail(result, sid, f"sync read of {length} bytes at {start}")
         return out
 
-    def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]]) -> tuple[int, int] | None:
+    def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]],
+                      on_reply: BlockSink | None = None) -> tuple[int, int] | None:
         """Take each servo's status packet of a sync read, in ``ids`` order, with the SDK's
-        ``readRx``; append ``(data, error byte)`` to ``out``. Returns (SDK result, servo id) of the
-        first missing, short or corrupt reply, or None. A driver may take them faster, as long as
-        anything unexpected still goes through here."""
+        ``readRx``; append ``(data, error byte)`` to ``out`` (and hand it to ``on_reply``). Returns
+        (SDK result, servo id) of the first missing, short or corrupt reply, or None. A driver may
+        take them faster, as long as anything unexpected still goes through here."""
         ph, port = self._ph, self._port
         for sid in ids:
             data, result, error = ph.readRx(port, sid, length)
@@ -181,7 +184,10 @@ class SdkBus(Bus):
                 return result, sid
             if len(data) != length:
                 return self.rx_corrupt_code, sid
-            out.append((bytes(data), error))
+            block = bytes(data)
+            out.append((block, error))
+            if on_reply is not None:
+                on_reply(sid, block, 0, error)
         return None
 
     @abc.abstractmethod
@@ -209,16 +215,17 @@ class SdkBus(Bus):
 
     @abc.abstractmethod
     def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
-                       while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
-        """One sync read; ``(data, status error byte)`` per id in order, or BusError naming the servo."""
+                       while_waiting: Callable[[], None] | None = None,
+                       on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
+        """One sync read; ``(data, status error byte)`` per id in order, or BusError naming the
+        servo. ``on_reply`` gets each servo's block as soon as its reply is checked."""
 
-    def _sync_read_blocks(self, ids: Sequence[int], start: int, length: int,
-                          while_waiting: Callable[[], None] | None = None) -> tuple[bytes, list[tuple[int, int]]]:
-        """One sync read as one buffer: ``(buffer, [(offset of the id's block, status error byte)])``
-        in id order, or BusError naming the servo. A driver whose reply is one packet overrides
-        this to hand the packet over without cutting it up."""
-        replies = self._sync_read_raw(ids, start, length, while_waiting)
-        return b"".join(data for data, _ in replies), [(i * length, error) for i, (_, error) in enumerate(replies)]
+    def _sync_read_each(self, ids: Sequence[int], start: int, length: int,
+                        while_waiting: Callable[[], None] | None, on_reply: BlockSink) -> None:
+        """One sync read whose blocks only go to ``on_reply`` (no list of them is kept), or
+        BusError naming the servo. A driver whose reply is one packet overrides this to hand the
+        blocks over in place, without cutting the packet up."""
+        self._sync_read_raw(ids, start, length, while_waiting, on_reply)
 
     @abc.abstractmethod
     def _alarm_bits(self, servo_id: int, status_error: int) -> int:
@@ -777,15 +784,19 @@ class SdkBus(Bus):
             if sid not in decoders:
                 self._model(sid)
         self.stats.transactions += 1
-        buffer, parts = self._sync_read_blocks(ids, first.start, first.length,  # type: ignore[union-attr]
-                                               while_waiting)
-        if all(decoders[sid] is first for sid in ids):      # one model: decode the packet in one call
-            return first.decode_many(ids, buffer, parts, self._alarm_bits)  # type: ignore[union-attr]
-        out: dict[int, ServoState] = {}
-        for sid, (offset, status) in zip(ids, parts):
-            bits = self._alarm_bits(sid, status) if status else 0
-            out[sid] = decoders[sid].decode_from(sid, buffer, offset, bits)
-        return out
+        out: dict[int, ServoState | None] = {}
+        alarmed: list[tuple[int, bytes, int, int]] = []
+        if all(decoders[sid] is first for sid in ids):      # one model: one collector for the read
+            put = first.collector(out, alarmed)  # type: ignore[union-attr]
+        else:
+            puts = {sid: decoders[sid].collector(out, alarmed) for sid in ids}
+
+            def put(sid: int, buffer: bytes, offset: int, status: int) -> None:
+                puts[sid](sid, buffer, offset, status)
+        self._sync_read_each(ids, first.start, first.length, while_waiting, put)  # type: ignore[union-attr]
+        for sid, buffer, offset, status in alarmed:     # the read is over: the bus is free again
+            out[sid] = decoders[sid].decode_from(sid, buffer, offset, self._alarm_bits(sid, status))
+        return out  # type: ignore[return-value]   # every None was replaced
 
     def reboot(self, servo_id: int) -> None:
         raise self._unsupported("reboot")

@@ -15,6 +15,10 @@ from controller.bus.base import ServoState, StateField, servo_state_from
 from controller.bus.codecs import Encoding, decode_sign_magnitude
 from controller.bus.tables import Reg, Register, ServoModel
 
+#: ``sink(servo id, buffer, offset of the servo's block in it, status error byte)``: where a bus hands
+#: each block of a sync read as soon as its reply is checked (``StateDecoder.collector`` makes one)
+BlockSink = Callable[[int, bytes, int, int], None]
+
 _CODES_UNSIGNED = {1: "B", 2: "H", 4: "I"}
 _CODES_SIGNED = {1: "b", 2: "h", 4: "i"}
 
@@ -108,7 +112,7 @@ class StateDecoder:
         self._i_temp = slot.get(Reg.PRESENT_TEMPERATURE)
         self._i_moving = slot.get(Reg.MOVING)
         self._error_names = model.table.error_names
-        # decode_many's plan: the words read as word × scale, and whether a block is the position
+        # collector's plan: the words read as word × scale, and whether a block is the position
         # alone (then its sign-magnitude fix, if any, is done in place, without a list copy)
         scaled: list[tuple[str, int, float]] = []
         if self._i_vel is not None:
@@ -155,33 +159,66 @@ class StateDecoder:
                     alarm_bits: Callable[[int, int], int]) -> dict[int, ServoState]:
         """Every servo's block of one reply packet at once (all of this decoder's model): ``parts``
         are (offset in ``buffer``, status byte) in ``ids`` order; ``alarm_bits(id, status)`` gives the
-        hardware-error bits of a non-zero status. Same states as ``decode_from`` one by one, with the
-        per-field lookups done once per packet instead of once per servo."""
+        hardware-error bits of a non-zero status. Same states as ``decode_from`` one by one."""
+        out: dict[int, ServoState | None] = {}
+        alarmed: list[tuple[int, bytes, int, int]] = []
+        put = self.collector(out, alarmed)
+        for sid, (offset, status) in zip(ids, parts):
+            put(sid, buffer, offset, status)
+        for sid, buf, offset, status in alarmed:
+            out[sid] = self.decode_from(sid, buf, offset, alarm_bits(sid, status))
+        return out  # type: ignore[return-value]   # every None was replaced
+
+    def collector(self, out: dict[int, ServoState | None], alarmed: list[tuple[int, bytes, int, int]],
+                  ) -> BlockSink:
+        """``put(id, buffer, offset, status)``: decode one servo's block into ``out[id]``, the same
+        state ``decode_from`` gives. A bus hands each block over as soon as its reply is checked, so
+        a sync read's states are decoded while the later replies are still on the wire; the
+        per-field lookups are done here, once per read, not once per servo.
+
+        A block whose status is not zero is only noted: ``out[id]`` is None (keeping the id's place)
+        and ``(id, buffer, offset, status)`` goes to ``alarmed``, for the caller to decode once the
+        read is over with the alarm bits, which may take a bus transaction of their own (Dynamixel
+        reads Hardware Error Status) that must not start while replies are still coming in."""
         unpack_from, template, new = self._unpack_from, self._template, servo_state_from
-        i_pos, names = self._i_pos, self._error_names
-        out: dict[int, ServoState] = {}
+        i_pos = self._i_pos
         if self._position_only:      # what a fast feedback loop asks for
             pos_fix = self._pos_fix
-            if pos_fix is not None:
-                _, pos_mask, pos_sign, pos_magnitude = pos_fix
-            for sid, (offset, status) in zip(ids, parts):
+
+            if pos_fix is None:
+                def put(sid: int, buffer: bytes, offset: int, status: int) -> None:
+                    if status:
+                        out[sid] = None
+                        alarmed.append((sid, buffer, offset, status))
+                        return
+                    v = template.copy()
+                    v["id"] = sid
+                    v["position"] = unpack_from(buffer, offset)[i_pos]
+                    out[sid] = new(v)
+                return put
+            _, pos_mask, pos_sign, pos_magnitude = pos_fix
+
+            def put_signed(sid: int, buffer: bytes, offset: int, status: int) -> None:
+                if status:
+                    out[sid] = None
+                    alarmed.append((sid, buffer, offset, status))
+                    return
                 v = template.copy()
                 v["id"] = sid
-                position = unpack_from(buffer, offset)[i_pos]
-                if pos_fix is not None:
-                    position &= pos_mask
-                    if position & pos_sign:
-                        position = -(position & pos_magnitude)
-                v["position"] = position
-                if status:
-                    _mark_alarm(v, alarm_bits(sid, status), names)
+                position = unpack_from(buffer, offset)[i_pos] & pos_mask
+                v["position"] = -(position & pos_magnitude) if position & pos_sign else position
                 out[sid] = new(v)
-            return out
+            return put_signed
         fixes, scaled = self._signmag_fix, self._scaled
         i_cur = self._i_cur if self._load_from_current else None
         cur_scale, stall_ma = self._cur_scale, self._stall_ma
         i_temp, i_moving = self._i_temp, self._i_moving
-        for sid, (offset, status) in zip(ids, parts):
+
+        def put_all(sid: int, buffer: bytes, offset: int, status: int) -> None:
+            if status:
+                out[sid] = None
+                alarmed.append((sid, buffer, offset, status))
+                return
             w: tuple[int, ...] | list[int] = unpack_from(buffer, offset)
             if fixes:
                 w = list(w)
@@ -199,10 +236,8 @@ class StateDecoder:
                 v["temperature_c"] = float(w[i_temp])
             if i_moving is not None:
                 v["moving"] = bool(w[i_moving])
-            if status:
-                _mark_alarm(v, alarm_bits(sid, status), names)
             out[sid] = new(v)
-        return out
+        return put_all
 
     def _build(self, servo_id: int, words: tuple[int, ...], error_bits: int) -> ServoState:
         w: tuple[int, ...] | list[int] = words

@@ -141,14 +141,21 @@ def test_signed_positions_and_velocities(protocol: str, emulator) -> None:
     # tension, always >= 0); their decoding is covered byte-exact in test_bus_state.py.
 
 
-@pytest.mark.parametrize("protocol", PROTOCOLS)
-def test_hardware_errors_are_reported_and_reboot_clears_them(protocol: str, emulator) -> None:
+@pytest.mark.parametrize("protocol,options", [(p, {}) for p in PROTOCOLS] + [("dynamixel", {"fast_read": False})])
+def test_hardware_errors_are_reported_and_reboot_clears_them(protocol: str, options: dict, emulator) -> None:
+    """Also over Dynamixel's plain sync read, one status packet per servo: the alert bit of servo
+    2's reply makes the bus read its Hardware Error Status, which must wait until servo 3's reply is
+    in (the replies are decoded as they arrive)."""
     emu = emulator(protocol)
-    with _open(protocol, emu) as bus:
+    with _open(protocol, emu, **options) as bus:
         emu.set_register(2, "hardware_error_status", 0b100000)   # overload
+        before = bus.stats.errors
         states = bus.read_states(IDS)
+        assert list(states) == IDS
         assert states[2].errors == ("overload",) and states[2].error_bits == 0b100000
-        assert states[1].errors == ()
+        assert states[1].errors == () and states[3].errors == ()
+        assert bus.stats.errors == before
+        assert bus.read_states(IDS)[3].errors == ()      # nothing left over from that read
         bus.reboot(2)
         assert bus.read_states([2])[2].errors == ()
 

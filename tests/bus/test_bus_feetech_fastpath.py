@@ -1,7 +1,8 @@
 """The Feetech driver's fast paths agree with scservo_sdk's own code.
 
-Replies: the driver takes the status packets as they arrive and checks them in place; anything it
-does not expect goes to the SDK from the first packet that is wrong. Both are run here on the same
+Replies: the driver takes the status packets as they arrive and checks them in place, handing each
+checked block on for decoding at once; anything it does not expect goes to the SDK from the first
+packet that is wrong. Both are run here on the same
 bytes, cut into the same random chunks, with random damage: same values, same error bytes, and the
 same failing servo and result code. Packets: the prebuilt sync write and cached sync-read request
 are the bytes the SDK writes, with the same result codes on a busy port or a short write.
@@ -62,9 +63,17 @@ def collect(fast: bool, stream: bytes, cuts: list[int], ids: list[int], length: 
     bus._ph = scservo_sdk.PacketHandler(0)
     bus._port = port = ChunkPort(stream, cuts)
     out: list[tuple[bytes, int]] = []
-    take = bus._take_replies if fast else (lambda i, n, o: SdkBus._take_replies(bus, i, n, o))
-    failed = take(ids, length, out)
-    return [(bytes(d), e) for d, e in out], failed, port
+    handed: list[tuple[int, bytes, int]] = []
+
+    def on_reply(sid: int, buffer: bytes, offset: int, status: int) -> None:
+        handed.append((sid, bytes(buffer[offset:offset + length]), status))
+
+    take = bus._take_replies if fast else (lambda i, n, o, r: SdkBus._take_replies(bus, i, n, o, r))
+    failed = take(ids, length, out, on_reply)
+    out = [(bytes(d), e) for d, e in out]
+    # every checked reply, and only those, was handed on at once, in order
+    assert handed == [(sid, d, e) for sid, (d, e) in zip(ids, out)]
+    return out, failed, port
 
 
 @settings(max_examples=400, deadline=None)
