@@ -203,11 +203,12 @@ class SafetyPolicy:
         Runs on every feedback tick, so the common case (nothing wrong) is one tight pass.
         """
         cfg = self.config
-        if len(samples) < len(self.facts) or any(sid not in samples for sid in self.facts):
+        if not samples.keys() >= self.facts.keys():      # one set comparison, in C
             missing = next(sid for sid in self.facts if sid not in samples)
             return Stop("servo missing from the feedback (no reply)", missing, mode="stop")
         thresholds = self._thresholds
         tolerance = self._tracking_ticks
+        tracking_since = self._tracking_since
         max_temp = cfg.max_temperature_c
         worst_load = self.worst_load
         worst_temp = self.worst_temperature_c
@@ -237,11 +238,12 @@ class SafetyPolicy:
             goal = goals.get(sid)
             if goal is not None:
                 error = goal - s.position
-                if error > tolerance[sid] or -error > tolerance[sid] or sid in self._tracking_since:
+                off = tolerance[sid]
+                if error > off or -error > off or sid in tracking_since:
                     verdict = self._tracking(now, sid, s, goals)
                     if verdict is not None:
                         break
-            if self._slack_enabled:
+            if load is not None and self._slack_enabled:     # no load read: nothing to judge slack by
                 verdict = self._slack(now, sid, load, samples, goals)
                 if verdict is not None:
                     break
