@@ -25,8 +25,13 @@ idle time left for the host's own delays. So the figure judged is the *sustained
 highest target, searched down from the limit in 2.5 % steps and then refined in 0.5 % steps above
 the first that held, at which the loop keeps its schedule (achieved >= 99.5 % of the target); the
 ratio printed is what it achieved there over the limit. The same rule is applied to all three
-patterns. The "missed" column counts late ticks; in the mixed pattern the tick after every read is
-late by design (its write waits for the replies), so about a quarter or more of its ticks are.
+patterns. The "missed" column counts late ticks; in the mixed pattern the tick after every read
+is late by design (its write waits for the replies), so about a quarter or more of its ticks are.
+
+Noise. A run during which the hypervisor stole more than 1 % of the CPU (the steal share of
+/proc/stat: other guests on this VM's CPUs) measures them, not the loop: it is run again, three
+attempts at most, and the least disturbed one counts. The "reruns" column says how often that
+happened; "steal" is the share over the whole pattern, reruns included.
 
     .venv/bin/python benchmarks/bench_wire.py [--seconds 10] [--step-seconds 4] [--baud 1000000] [--protocol dynamixel]
                                               [--only write|every|4th ...] [--verbose] [--rt]
@@ -56,6 +61,8 @@ KEEPS_SCHEDULE = 0.995     # achieved / target for "the loop keeps its schedule"
 SEARCH_STEP = 0.025        # of the limit
 REFINE_STEP = 0.005        # then upward from the first share that held, below the last that did not
 SEARCH_FLOOR = 0.50        # stop searching below this share of the limit
+NOISY_STEAL = 0.01         # a run during which the hypervisor took more of the CPU than this ...
+NOISY_TRIES = 3            # ... is run again, this many attempts in all (the least disturbed counts)
 
 
 def packet_bytes(protocol: str, n: int, fast: bool) -> dict[str, int]:
@@ -104,16 +111,29 @@ def main(argv: list[str] | None = None) -> int:
               f"{describe()}")
         print(f"packets: sync write {sizes['write']} B, sync read request + replies {sizes['read']} B")
         print(f"{'pattern':<24} {'B/tick':>7} {'limit Hz':>9} {'at limit':>9} {'ratio':>6} "
-              f"{'sustained':>9} {'ratio':>6} {'missed':>7} {'steal':>6}  verdict (sustained >= {TARGET_RATIO:.0%})")
+              f"{'sustained':>9} {'ratio':>6} {'missed':>7} {'steal':>6} {'reruns':>6}  verdict (sustained >= {TARGET_RATIO:.0%})")
         ok = True
         whole = StealMeter().start()
         for name, per_tick, every in patterns:
             limit = wire_limit_hz(args.baud, per_tick)
             steal = StealMeter().start()
 
+            reruns = [0]
+
             def run(rate: float, seconds: float) -> dict:
-                return run_loop(bus, setup, rate, seconds, feedback_every=every,
-                                read_fields=(StateField.POSITION,), rt=args.rt)
+                """One loop run; again (at most NOISY_TRIES in all) while the hypervisor stole more
+                than NOISY_STEAL of the CPU during it, keeping the least disturbed attempt."""
+                best: dict | None = None
+                for attempt in range(NOISY_TRIES):
+                    if attempt:
+                        reruns[0] += 1
+                    stats = run_loop(bus, setup, rate, seconds, feedback_every=every,
+                                     read_fields=(StateField.POSITION,), rt=args.rt)
+                    if best is None or (stats["steal"] or 0.0) < (best["steal"] or 0.0):
+                        best = stats
+                    if (stats["steal"] or 0.0) <= NOISY_STEAL:
+                        break
+                return best  # type: ignore[return-value]
 
             at_limit = run(limit, args.seconds)
             share, sustained = 1.0, None
@@ -145,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:<24} {per_tick:7.1f} {limit:9.1f} {at_limit['achieved_hz']:9.1f} "
                   f"{at_limit['achieved_hz'] / limit:6.3f} "
                   f"{s_hz:9.1f} {ratio:6.3f} {(sustained or at_limit)['missed_deadlines']:7d} "
-                  f"{100 * (steal.share() or 0.0):5.1f}%  "
+                  f"{100 * (steal.share() or 0.0):5.1f}% {reruns[0]:6d}  "
                   f"{'meets' if ratio >= TARGET_RATIO else 'misses'}"
                   f"{'' if sustained is not None else f' (no rate >= {SEARCH_FLOOR:.0%} of the limit kept its schedule)'}",
                   flush=True)
