@@ -183,32 +183,24 @@ class StateDecoder:
         unpack_from, template, new = self._unpack_from, self._template, servo_state_from
         i_pos = self._i_pos
         if self._position_only:      # what a fast feedback loop asks for
-            pos_fix = self._pos_fix
+            signed = self._pos_fix is not None
+            _, pos_mask, pos_sign, pos_magnitude = self._pos_fix or (0, 0, 0, 0)
 
-            if pos_fix is None:
-                def put(sid: int, buffer: bytes, offset: int, status: int) -> None:
-                    if status:
-                        out[sid] = None
-                        alarmed.append((sid, buffer, offset, status))
-                        return
-                    v = template.copy()
-                    v["id"] = sid
-                    v["position"] = unpack_from(buffer, offset)[i_pos]
-                    out[sid] = new(v)
-                return put
-            _, pos_mask, pos_sign, pos_magnitude = pos_fix
-
-            def put_signed(sid: int, buffer: bytes, offset: int, status: int) -> None:
+            def put(sid: int, buffer: bytes, offset: int, status: int) -> None:
                 if status:
                     out[sid] = None
                     alarmed.append((sid, buffer, offset, status))
                     return
                 v = template.copy()
                 v["id"] = sid
-                position = unpack_from(buffer, offset)[i_pos] & pos_mask
-                v["position"] = -(position & pos_magnitude) if position & pos_sign else position
+                position = unpack_from(buffer, offset)[i_pos]
+                if signed:
+                    position &= pos_mask
+                    if position & pos_sign:
+                        position = -(position & pos_magnitude)
+                v["position"] = position
                 out[sid] = new(v)
-            return put_signed
+            return put
         fixes, scaled = self._signmag_fix, self._scaled
         i_cur = self._i_cur if self._load_from_current else None
         cur_scale, stall_ma = self._cur_scale, self._stall_ma
