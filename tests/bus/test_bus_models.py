@@ -84,3 +84,35 @@ def test_load_of_a_tendon_against_its_stop_matches_the_servo(hand: str, emulator
         bus.set_torque([4], False)
     assert state.load is not None and state.load > 0.05
     assert state.load == pytest.approx(truth, abs=0.01)
+
+
+@pytest.mark.parametrize("fast_read", [True, False], ids=["fast sync read", "sync read"])
+def test_one_read_over_two_models_decodes_each_with_its_own(fast_read: bool, emulator, tmp_path) -> None:
+    """A hand with an XC330 (12 V, 800 mA stall current against the XL330's 1470) among XL330s: one
+    sync read, each servo's block decoded by its own model's decoder, in id order; an alarmed servo's
+    state decoded after the read."""
+    from pathlib import Path
+
+    hand = Path(__file__).resolve().parents[2] / "configs" / "hand.yaml"
+    text = hand.read_text()
+    line = "    - {id: 2,  channel: thumb.mcp, "
+    assert line in text
+    mixed = tmp_path / "hand-mixed.yaml"
+    mixed.write_text(text.replace(line, "    - {id: 2,  model: XC330-T288, channel: thumb.mcp, "))
+    emu = emulator("dynamixel", hand=str(mixed), ids=[])
+    models = {1: "XL330-M288", 2: "XC330-T288", 3: "XL330-M288"}
+    with open_bus("dynamixel", emu.port, 1_000_000, [1, 2, 3], models=models, fast_read=fast_read,
+                  warn=quiet) as bus:
+        assert bus.fast_read is fast_read
+        assert [bus.models[i].name for i in (1, 2, 3)] == ["XL330-M288", "XC330-T288", "XL330-M288"]
+        emu.set_register(1, "hardware_error_status", 0b100000)   # overload
+        states = bus.read_states([3, 2, 1])
+        assert list(states) == [3, 2, 1]
+        assert (states[2].current_ma or 0.0) > 0.0      # the hand's preloaded tendons: a load to tell apart
+        assert [round(states[i].voltage_v or 0.0) for i in (1, 2, 3)] == [5, 12, 5]
+        for sid in (1, 2, 3):
+            assert states[sid].position == emu.servo(sid)["present_position"]
+            assert states[sid].current_ma == pytest.approx(emu.servo(sid)["present_current"])
+            assert states[sid].load == pytest.approx(
+                emu.servo(sid)["present_current"] / bus.models[sid].info.stall_current_ma)
+        assert states[1].errors == ("overload",) and states[2].errors == () == states[3].errors
