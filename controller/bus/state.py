@@ -155,20 +155,6 @@ class StateDecoder:
         checked that the packet holds ``offset + length`` bytes."""
         return self._build(servo_id, self._unpack_from(buffer, offset), error_bits)
 
-    def decode_many(self, ids: Iterable[int], buffer: bytes, parts: Iterable[tuple[int, int]],
-                    alarm_bits: Callable[[int, int], int]) -> dict[int, ServoState]:
-        """Every servo's block of one reply packet at once (all of this decoder's model): ``parts``
-        are (offset in ``buffer``, status byte) in ``ids`` order; ``alarm_bits(id, status)`` gives the
-        hardware-error bits of a non-zero status. Same states as ``decode_from`` one by one."""
-        out: dict[int, ServoState | None] = {}
-        alarmed: list[tuple[int, bytes, int, int]] = []
-        put = self.collector(out, alarmed)
-        for sid, (offset, status) in zip(ids, parts):
-            put(sid, buffer, offset, status)
-        for sid, buf, offset, status in alarmed:
-            out[sid] = self.decode_from(sid, buf, offset, alarm_bits(sid, status))
-        return out  # type: ignore[return-value]   # every None was replaced
-
     def collector(self, out: dict[int, ServoState | None], alarmed: list[tuple[int, bytes, int, int]],
                   ) -> BlockSink:
         """``put(id, buffer, offset, status)``: decode one servo's block into ``out[id]``, the same

@@ -101,9 +101,10 @@ def test_registers_chosen_per_field() -> None:
 @pytest.mark.parametrize("fields", [{StateField.POSITION}, set(StateField),
                                     {StateField.POSITION, StateField.LOAD, StateField.TEMPERATURE}],
                          ids=["position", "all", "loop"])
-def test_a_whole_packet_decodes_as_its_blocks_one_by_one(model, fields) -> None:
-    """decode_many (one call per reply packet) gives exactly the states decode_from gives per block,
-    alarm bits included, for random block contents at the offsets a packet puts them."""
+def test_the_collector_decodes_each_block_as_decode_from_does(model, fields) -> None:
+    """The collector a bus hands each checked block to gives exactly the state decode_from gives for
+    it, for random block contents at the offsets a packet puts them; a block with a non-zero status
+    only keeps its place (None) and is listed for decoding with its alarm bits after the read."""
     import random
 
     dec = StateDecoder(model, fields)
@@ -113,11 +114,12 @@ def test_a_whole_packet_decodes_as_its_blocks_one_by_one(model, fields) -> None:
         rng = random.Random(seed)
         buffer = bytes(rng.randrange(256) for _ in range(8 + stride * len(ids)))
         parts = [(10 + i * stride, rng.choice([0, 0, 0x80, 0x05])) for i in range(len(ids))]
-        bits = {sid: rng.choice([0, 0b100000, 0b1]) for sid in ids}
-
-        def alarm_bits(sid: int, status: int) -> int:
-            return bits[sid]
-
-        one_by_one = {sid: dec.decode_from(sid, buffer, offset, alarm_bits(sid, status) if status else 0)
-                      for sid, (offset, status) in zip(ids, parts)}
-        assert dec.decode_many(ids, buffer, parts, alarm_bits) == one_by_one
+        out: dict = {}
+        alarmed: list = []
+        put = dec.collector(out, alarmed)
+        for sid, (offset, status) in zip(ids, parts):
+            put(sid, buffer, offset, status)
+        assert list(out) == ids
+        assert alarmed == [(sid, buffer, offset, status) for sid, (offset, status) in zip(ids, parts) if status]
+        assert out == {sid: None if status else dec.decode_from(sid, buffer, offset)
+                       for sid, (offset, status) in zip(ids, parts)}
