@@ -115,7 +115,7 @@ class DynamixelBus(SdkBus):
         dec = self._decoders_for(None)[self.ids[0]]
         saved = copy.deepcopy(self.stats)
         try:
-            self._fast_sync_read(self.ids, dec.start, dec.length)
+            self._fast_sync_read_blocks(self.ids, dec.start, dec.length)
         except BusError as err:
             self._probe_error: BusError | None = err
             self.fast_read = False
@@ -126,15 +126,13 @@ class DynamixelBus(SdkBus):
         return True
 
     # ------------------------------------------------------------------ sync read
-    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
-                       while_waiting: Callable[[], None] | None = None,
-                       on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
+    def _sync_read_each(self, ids: Sequence[int], start: int, length: int,
+                        while_waiting: Callable[[], None] | None, on_reply: BlockSink) -> None:
         if self.fast_read:
-            out = self._fast_sync_read(ids, start, length, while_waiting)
-            if on_reply is not None:
-                for sid, (data, error) in zip(ids, out):
-                    on_reply(sid, data, 0, error)
-            return out
+            buffer, parts = self._fast_sync_read_blocks(ids, start, length, while_waiting)
+            for sid, (offset, error) in zip(ids, parts):     # the one packet, in place
+                on_reply(sid, buffer, offset, error)
+            return
         ph, port = self._ph, self._port
         out = self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids), False),
                                     ids, start, length, while_waiting, on_reply)
@@ -143,22 +141,6 @@ class DynamixelBus(SdkBus):
             if problem:
                 self.stats.errors += 1
                 raise BusError(f"servo {sid}: sync read refused: {problem}", servo_id=sid)
-        return out
-
-    def _sync_read_each(self, ids: Sequence[int], start: int, length: int,
-                        while_waiting: Callable[[], None] | None, on_reply: BlockSink) -> None:
-        if not self.fast_read:
-            super()._sync_read_each(ids, start, length, while_waiting, on_reply)
-            return
-        buffer, parts = self._fast_sync_read_blocks(ids, start, length, while_waiting)
-        for sid, (offset, error) in zip(ids, parts):     # the one packet, in place
-            on_reply(sid, buffer, offset, error)
-
-    def _fast_sync_read(self, ids: Sequence[int], start: int, length: int,
-                        while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
-        """One Fast Sync Read, as ``(data, status error)`` per id."""
-        buffer, parts = self._fast_sync_read_blocks(ids, start, length, while_waiting)
-        return [(buffer[offset:offset + length], error) for offset, error in parts]
 
     def _fast_sync_read_blocks(self, ids: Sequence[int], start: int, length: int,
                                while_waiting: Callable[[], None] | None = None,

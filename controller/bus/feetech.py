@@ -206,15 +206,14 @@ class FeetechBus(SdkBus):
             self.write_register(servo_id, Reg.LOCK, 1)
 
     # ------------------------------------------------------------------ sync read
-    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
-                       while_waiting: Callable[[], None] | None = None,
-                       on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
+    def _sync_read_each(self, ids: Sequence[int], start: int, length: int,
+                        while_waiting: Callable[[], None] | None, on_reply: BlockSink) -> None:
         ph, port = self._ph, self._port
-        return self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids)),
-                                     ids, start, length, while_waiting, on_reply)
+        self._read_each_reply(lambda: ph.syncReadTx(port, start, length, list(ids), len(ids)),
+                              ids, start, length, while_waiting, on_reply)
 
     def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]],
-                      on_reply: BlockSink | None = None) -> tuple[int, int] | None:
+                      on_reply: BlockSink) -> tuple[int, int] | None:
         """The sync read's status packets, taken as they arrive and checked in place: one read per
         wake-up for whatever is there (the SDK reads 6 bytes, then the rest, per packet) and no
         per-byte Python loop; each checked block goes to ``on_reply`` at once, so the states are
@@ -246,8 +245,7 @@ class FeetechBus(SdkBus):
                     break
                 status = buf[start + 4]
                 out.append((buf[start + 5:end - 1], status))
-                if on_reply is not None:
-                    on_reply(ids[index], buf, start + 5, status)
+                on_reply(ids[index], buf, start + 5, status)
                 taken = end
                 index += 1
                 end += size

@@ -142,13 +142,13 @@ class SdkBus(Bus):
     rx_corrupt_code: int = -1
 
     def _read_each_reply(self, send_request: Callable[[], int], ids: Sequence[int], start: int,
-                         length: int, while_waiting: Callable[[], None] | None = None,
-                         on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
+                         length: int, while_waiting: Callable[[], None] | None,
+                         on_reply: BlockSink) -> list[tuple[bytes, int]]:
         """A sync read whose replies come one status packet per servo, in request order: send the
         request (``send_request`` returns the SDK result), run ``while_waiting``, then take each
-        servo's reply. The first missing, short or corrupt reply raises BusError naming that servo;
-        ``is_using`` is cleared either way. Returns ``(data, error byte)`` per servo; ``on_reply``,
-        if given, also gets each one as soon as it is checked (see ``BlockSink``)."""
+        servo's reply, handing it to ``on_reply`` as soon as it is checked. The first missing, short
+        or corrupt reply raises BusError naming that servo; ``is_using`` is cleared either way.
+        Returns ``(data, error byte)`` per servo."""
         ph, port = self._ph, self._port
         out: list[tuple[bytes, int]] = []
         failed: tuple[int, int | None] | None = None
@@ -172,7 +172,7 @@ class SdkBus(Bus):
         return out
 
     def _take_replies(self, ids: Sequence[int], length: int, out: list[tuple[bytes, int]],
-                      on_reply: BlockSink | None = None) -> tuple[int, int] | None:
+                      on_reply: BlockSink) -> tuple[int, int] | None:
         """Take each servo's status packet of a sync read, in ``ids`` order, with the SDK's
         ``readRx``; append ``(data, error byte)`` to ``out`` (and hand it to ``on_reply``). Returns
         (SDK result, servo id) of the first missing, short or corrupt reply, or None. A driver may
@@ -186,8 +186,7 @@ class SdkBus(Bus):
                 return self.rx_corrupt_code, sid
             block = bytes(data)
             out.append((block, error))
-            if on_reply is not None:
-                on_reply(sid, block, 0, error)
+            on_reply(sid, block, 0, error)
         return None
 
     @abc.abstractmethod
@@ -214,18 +213,20 @@ class SdkBus(Bus):
             port.packet_start_time += port.getCurrentTime() - t0
 
     @abc.abstractmethod
-    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
-                       while_waiting: Callable[[], None] | None = None,
-                       on_reply: BlockSink | None = None) -> list[tuple[bytes, int]]:
-        """One sync read; ``(data, status error byte)`` per id in order, or BusError naming the
-        servo. ``on_reply`` gets each servo's block as soon as its reply is checked."""
-
     def _sync_read_each(self, ids: Sequence[int], start: int, length: int,
                         while_waiting: Callable[[], None] | None, on_reply: BlockSink) -> None:
-        """One sync read whose blocks only go to ``on_reply`` (no list of them is kept), or
-        BusError naming the servo. A driver whose reply is one packet overrides this to hand the
-        blocks over in place, without cutting the packet up."""
-        self._sync_read_raw(ids, start, length, while_waiting, on_reply)
+        """One sync read, each servo's block handed to ``on_reply`` as soon as its reply is
+        checked, in ``ids`` order; BusError naming the servo on any failure."""
+
+    def _sync_read_raw(self, ids: Sequence[int], start: int, length: int,
+                       while_waiting: Callable[[], None] | None = None) -> list[tuple[bytes, int]]:
+        """One sync read as ``(data, status error byte)`` per id in order, or BusError naming the servo."""
+        out: list[tuple[bytes, int]] = []
+
+        def keep(sid: int, buffer: bytes, offset: int, status: int) -> None:
+            out.append((buffer[offset:offset + length], status))
+        self._sync_read_each(ids, start, length, while_waiting, keep)
+        return out
 
     @abc.abstractmethod
     def _alarm_bits(self, servo_id: int, status_error: int) -> int:
