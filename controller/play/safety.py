@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
+from enum import Enum
 
 from controller.bus.base import BusError, ServoState
 from controller.formats.fields import Fields
@@ -119,17 +120,21 @@ class SafetyConfig:
         )
 
 
+class StopMode(Enum):
+    """How a run stops for a fault."""
+
+    STOP = "stop"     # ramp to rest with feedback
+    BLIND = "blind"   # ramp on writes alone (reads keep failing)
+    HOLD = "hold"     # freeze where the hand is, torque kept on
+
+
 @dataclass(frozen=True)
 class Stop:
-    """A decision to end the run.
-
-    ``mode``: "stop" ramps to rest with feedback, "blind" ramps on writes alone (reads keep failing),
-    "hold" freezes where the hand is and keeps torque on.
-    """
+    """A decision to end the run, and how (``StopMode``)."""
 
     reason: str
     servo_id: int | None = None
-    mode: str = "stop"
+    mode: StopMode = StopMode.STOP
 
 
 @dataclass(frozen=True)
@@ -199,7 +204,7 @@ class SafetyPolicy:
         n = self.config.max_consecutive_failures
         if self.consecutive_failures >= n:
             return Stop(f"{n} consecutive failed bus transactions, last: {err.kind}: {err}",
-                        err.servo_id, mode="blind")
+                        err.servo_id, mode=StopMode.BLIND)
         return None
 
     def feedback(self, answered: Collection[int], err: BusError | None = None) -> Stop | None:
@@ -227,7 +232,7 @@ class SafetyPolicy:
         sid, count = worst
         last = f"{err.kind}: {err}" if err is not None else "no reply"
         return Stop(f"{count} consecutive failed reads of this servo (no usable feedback), last: {last}",
-                    sid, mode="blind")
+                    sid, mode=StopMode.BLIND)
 
     # -- feedback ------------------------------------------------------------------------------
     def check(self, now: float, samples: Mapping[int, ServoState], goals: Mapping[int, int]) -> Stop | Reboot | None:
@@ -254,7 +259,7 @@ class SafetyPolicy:
                     worst_temp = temp
                 if temp > max_temp:
                     verdict = Stop(f"temperature {temp:.0f} °C is above the limit {max_temp:.0f} °C", sid,
-                                   mode=cfg.alarm_policy)
+                                   mode=StopMode(cfg.alarm_policy))
                     break
             load = s.load
             if load is not None:
@@ -288,7 +293,7 @@ class SafetyPolicy:
         if cfg.reboot_on_alarm and self.reboots < cfg.max_reboots:
             self.reboots += 1
             return Reboot(sid, f"alarm: {what} (reboot {self.reboots} of at most {cfg.max_reboots})")
-        return Stop(f"servo alarm: {what}", sid, mode=cfg.alarm_policy)
+        return Stop(f"servo alarm: {what}", sid, mode=StopMode(cfg.alarm_policy))
 
     def _tracking(self, now: float, sid: int, s: ServoState, goals: Mapping[int, int]) -> Stop | None:
         error_mm = abs(goals[sid] - s.position) * self.facts[sid].mm_per_tick
@@ -298,7 +303,7 @@ class SafetyPolicy:
         since = self._tracking_since.setdefault(sid, now)
         if now - since >= self.config.tracking_timeout_s:
             return Stop(f"not following its goal: {error_mm:.1f} mm of tendon off for "
-                        f"{now - since:.2f} s (stuck servo or jammed tendon?)", sid, mode="stop")
+                        f"{now - since:.2f} s (stuck servo or jammed tendon?)", sid, mode=StopMode.STOP)
         return None
 
     def _slack(self, now: float, sid: int, load: float | None, samples: Mapping[int, ServoState],
@@ -319,7 +324,7 @@ class SafetyPolicy:
         behind_mm = abs(goals[sid] - samples[sid].position) * facts.mm_per_tick
         if behind_mm > 0.25 * cfg.tracking_error_mm:
             return Stop(f"not following its goal ({behind_mm:.1f} mm of tendon off) and its tendon is slack "
-                        f"(load {load:.3f}): stuck servo?", sid, mode="stop")
+                        f"(load {load:.3f}): stuck servo?", sid, mode=StopMode.STOP)
         why = "broken tendon?"
         others = [(abs(samples[o].load or 0.0), o) for o in facts.neighbours if o in samples]
         if others:
@@ -328,7 +333,7 @@ class SafetyPolicy:
                 why = (f"broken tendon, or its joints are pulled further by servo {top}'s tendon "
                        f"(load {top_load:.2f}: a spasm or a blocked joint?)")
         return Stop(f"tendon slack: load {load:.3f} below {cfg.slack_load:g} while reeled in {excursion:.1f} mm; "
-                    f"{why}", sid, mode="stop")
+                    f"{why}", sid, mode=StopMode.STOP)
 
     def _overload(self, now: float, sid: int, load: float | None) -> Stop | None:
         """Enter back-off above the threshold, leave it below resume_fraction × threshold."""
@@ -344,7 +349,7 @@ class SafetyPolicy:
                           for j in self.facts[sid].channels)
             if at_rest and now - self._overloaded_since[sid] >= cfg.backoff_timeout_s:
                 return Stop(f"load {load:.2f} stays above its threshold {threshold:g} even at the rest pose",
-                            sid, mode="stop")
+                            sid, mode=StopMode.STOP)
         elif load < cfg.backoff_resume_fraction * threshold:
             self._overloaded_since.pop(sid, None)
         return None

@@ -105,7 +105,7 @@ def test_a_slow_read_on_an_on_time_tick_costs_no_slot():
     assert reads["n"] > 25
     assert stats["skipped_ticks"] == 0
     assert stats["missed_deadlines"] >= 2 * (reads["n"] // 5)     # the two slots after each slow read
-    assert max(loop._lateness) < 2 * 0.01
+    assert max(loop.times.lateness) < 2 * 0.01
 
 
 def test_a_loop_that_is_behind_still_skips_rather_than_bursts():
@@ -118,7 +118,7 @@ def test_a_loop_that_is_behind_still_skips_rather_than_bursts():
     loop, _, _ = make_loop(bus, clock=clock)
     result = loop.run(ListSource(flex, 1.0))
     assert result.stats["skipped_ticks"] > 10
-    assert max(loop._lateness) < 0.01
+    assert max(loop.times.lateness) < 0.01
 
 
 # -- phases -------------------------------------------------------------------------------------------
@@ -288,7 +288,7 @@ def test_with_slack_the_sample_is_taken_before_the_deadline():
 
     loop.run(Source(flex, 0.3))
     run_calls = called_at[1:]
-    early = [now < loop._t_motion0 + t - 1e-12 for now, t in run_calls]
+    early = [now < loop.t_motion0 + t - 1e-12 for now, t in run_calls]
     assert sum(early) >= len(early) - 2   # all but the first run tick, sampled in the slack before it
     times = [t for _, t in run_calls]
     assert all(b - a == pytest.approx(0.01) for a, b in zip(times, times[1:], strict=False))
@@ -499,7 +499,7 @@ def test_overload_backs_off_the_loaded_joints():
     bus.on_read = load
     loop, _, _ = make_loop(bus, safety=SafetyConfig(load_threshold=0.5, backoff_release_dps=100.0))
     trace = []
-    source = ListSource(lambda t: (trace.append(loop._command[MCP]), flex(t))[1], 5.0)
+    source = ListSource(lambda t: (trace.append(loop.command[MCP]), flex(t))[1], 5.0)
     result = loop.run(source)
     assert result.stop_reason == "finished" and result.stats["backoff_events"] == 1
     peak_before = max(trace[:55])

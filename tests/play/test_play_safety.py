@@ -8,7 +8,7 @@ from controller.bus.base import ReplyTimeout, ServoState
 from controller.errors import UserError
 from controller.formats import yamlio
 from controller.names import CHANNEL_INDEX
-from controller.play.safety import Reboot, SafetyConfig, SafetyPolicy, Stop
+from controller.play.safety import Reboot, SafetyConfig, SafetyPolicy, Stop, StopMode
 
 
 def policy(**overrides) -> tuple[SafetyPolicy, object]:
@@ -44,7 +44,7 @@ def test_n_consecutive_bus_failures_stop_blind_naming_the_servo():
     p.bus_ok()  # a success resets the count
     assert p.bus_failed(err) is None and p.bus_failed(err) is None
     verdict = p.bus_failed(err)
-    assert isinstance(verdict, Stop) and verdict.servo_id == 7 and verdict.mode == "blind"
+    assert isinstance(verdict, Stop) and verdict.servo_id == 7 and verdict.mode is StopMode.BLIND
     assert "3 consecutive" in verdict.reason and "timeout" in verdict.reason
 
 
@@ -59,7 +59,7 @@ def test_a_servo_silent_n_ticks_in_a_row_stops_and_scattered_losses_never_do():
             assert p.feedback({o: s for o, s in states(m).items() if o != sid}, err) is None
     assert p.feedback(s, err) is None and p.feedback(s, err) is None
     verdict = p.feedback(s, err)
-    assert isinstance(verdict, Stop) and verdict.servo_id == 9 and verdict.mode == "blind"
+    assert isinstance(verdict, Stop) and verdict.servo_id == 9 and verdict.mode is StopMode.BLIND
     assert "3 consecutive failed reads" in verdict.reason and "timeout" in verdict.reason
     assert p.feedback(states(m)) is None and p.silent == {}  # a reply restarts the count
 
@@ -68,7 +68,7 @@ def test_a_servo_silent_n_ticks_in_a_row_stops_and_scattered_losses_never_do():
 def test_alarm_follows_the_policy(mode):
     p, m = policy(alarm_policy=mode)
     verdict = p.check(0.0, states(m, s3={"errors": ("overload",)}), goals_at_zero(m))
-    assert verdict == Stop("servo alarm: overload", 3, mode)
+    assert verdict == Stop("servo alarm: overload", 3, StopMode(mode))
 
 
 def test_reboot_only_as_often_as_allowed():
