@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from controller.names import CHANNEL_INDEX
+from controller.rehab.events import Event, SessionEnd, Where
+from controller.rehab.events import Rep as RepEvent
 from controller.rehab.limits import Limiter
 from controller.rehab.planner import Hold, Move, Plan, Play, Rep, Step
 from controller.rehab.trajectory import interpolate, move_duration, progress
@@ -36,7 +38,6 @@ TRACE_FLUSH_S = 1.0      # a trace event (10 samples) per second: small writes, 
 CONFIRM_SAMPLES = 2      # load above threshold on this many feedback samples in a row → reversal
 ENDPOINT_TOL_DEG = 1e-6
 
-Event = dict[str, Any]
 
 
 class Controls:
@@ -179,7 +180,7 @@ class SessionSource:
         self.end_reason = reason
         if self.stats is not None and self.current_rep is not None:
             self._emit_rep(self.current_rep, completed=False, reason=reason)
-        event: Event = {"event": "session_end", "reason": reason, "reps_completed": self.reps_done,
+        event: SessionEnd = {"event": "session_end", "reason": reason, "reps_completed": self.reps_done,
                         "next_rep": self.rep_i, "session_s": _r(self.session_s + self.elapsed_offset)}
         if detail:
             event["detail"] = detail
@@ -354,7 +355,7 @@ class SessionSource:
                 self._emit_rep(self.current_rep, completed=False, reason="stopped")
             self._end("stopped")
 
-    def _where(self) -> Event:
+    def _where(self) -> Where:
         rep = self.current_rep
         if rep is None:
             return {}
@@ -502,18 +503,21 @@ class SessionSource:
         self._flush_trace(rep, stats)
         self.stats = None
         rom = {c: [_r(stats.lo[c], 1), _r(stats.hi[c], 1)] for c in rep.joints if c in stats.lo}
-        event: Event = {
+        event: RepEvent = {
             "event": "rep", "rep_index": rep.index, "block": rep.block, "block_name": rep.block_name,
             "set": rep.set, "rep": rep.rep, "completed": completed,
             "t_start": _r(stats.started_s + self.elapsed_offset), "t_end": _r(self.session_s + self.elapsed_offset),
             "rom_fraction": _r(rep.rom_fraction, 3),
-            ("time_scale" if self.block_kinds.get(rep.block) == "gesture" else "speed_dps"): _r(rep.speed_dps, 3),
             "target_deg": {c: [_r(a, 1), _r(b, 1)] for c, (a, b) in rep.targets_deg.items()},
             "rom_deg": rom,
             "peak_load": {c: _r(v, 3) for c, v in sorted(stats.peak_load.items())},
             "reversals": stats.reversals, "pauses": stats.pauses, "faults": stats.faults,
             "motion_s": _r(stats.motion_s), "hold_s": _r(stats.hold_s), "rest_s": _r(stats.rest_s),
         }
+        if self.block_kinds.get(rep.block) == "gesture":
+            event["time_scale"] = _r(rep.speed_dps, 3)
+        else:
+            event["speed_dps"] = _r(rep.speed_dps, 3)
         if reason:
             event["reason"] = reason
         self._send(event)

@@ -17,13 +17,15 @@ import json
 import math
 import os
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 from controller.errors import UserError
 from controller.formats.safe_read import read_bytes
 from controller.formats.safe_write import open_append
+from controller.rehab.events import Event, EventKind, Rep, RepStart, SessionEnd, SessionStart
 from controller.rehab.log_schema import check_event
 
 FORMAT = "handctl-rehab-log"
@@ -31,6 +33,7 @@ VERSION = 1
 MAX_LOG_BYTES = 64 << 20        # an hour-long session writes a few MB; a log near this is not one session
 MAX_LINE_BYTES = 1 << 20        # the longest event (a trace second) is a few KB
 MAX_INT_DIGITS = 30
+E = TypeVar("E")
 
 
 def _clean(value: Any) -> Any:
@@ -58,7 +61,7 @@ class SessionLog:
         if fsync:
             self._thread.start()
 
-    def write(self, event: dict[str, Any]) -> None:
+    def write(self, event: Mapping[str, object]) -> None:
         try:
             text = json.dumps(event, separators=(",", ":"), allow_nan=False)
         except ValueError:   # a NaN/inf somewhere: JSON has none, write null (the slow path, rarely taken)
@@ -108,7 +111,7 @@ class SessionLog:
 @dataclass
 class LogContents:
     path: str
-    events: list[dict[str, Any]]
+    events: list[Event]
     torn_tail: bool = False
     notes: list[str] = field(default_factory=list)
     lines: list[int] = field(default_factory=list)   # the file line of each event
@@ -121,23 +124,28 @@ class LogContents:
                     if key not in event:
                         raise UserError(f"{kind} event has no {key!r} field", self.path, line)
 
-    @property
-    def start(self) -> dict[str, Any]:
-        return self.events[0]
+    def of(self, kind: EventKind, shape: type[E]) -> list[E]:
+        """The events of one kind, typed by the TypedDict ``shape`` that ``kind`` has (rehab/events.py)."""
+        return [cast(E, e) for e in self.events if e.get("event") == kind.value]
 
-    def of(self, kind: str) -> list[dict[str, Any]]:
-        return [e for e in self.events if e.get("event") == kind]
-
-    @property
-    def reps(self) -> list[dict[str, Any]]:
-        return self.of("rep")
+    def count(self, kind: EventKind) -> int:
+        return sum(1 for e in self.events if e.get("event") == kind.value)
 
     @property
-    def end(self) -> dict[str, Any] | None:
+    def start(self) -> SessionStart:
+        return cast(SessionStart, self.events[0])
+
+    @property
+    def reps(self) -> list[Rep]:
+        return self.of(EventKind.REP, Rep)
+
+    @property
+    def end(self) -> SessionEnd | None:
         """The last session_end, if the last run ended cleanly enough to write one."""
-        runs = [i for i, e in enumerate(self.events) if e.get("event") in ("session_start", "session_resume")]
+        runs = [i for i, e in enumerate(self.events) if e.get("event") in (EventKind.SESSION_START.value,
+                                                                            EventKind.SESSION_RESUME.value)]
         last_run = runs[-1] if runs else 0
-        ends = [e for e in self.events[last_run:] if e.get("event") == "session_end"]
+        ends = [cast(SessionEnd, e) for e in self.events[last_run:] if e.get("event") == EventKind.SESSION_END.value]
         return ends[-1] if ends else None
 
 
@@ -171,7 +179,7 @@ def read_log(path: str | Path) -> LogContents:
     complete_last = raw.endswith(b"\n")
     if complete_last:
         lines = lines[:-1]
-    events: list[dict[str, Any]] = []
+    events: list[Event] = []
     out = LogContents(name, events)
     for number, line in enumerate(lines, start=1):
         if not line.strip():
@@ -192,7 +200,7 @@ def read_log(path: str | Path) -> LogContents:
         if not events:
             _check_header(event, name)
         check_event(event, name, number)
-        events.append(event)
+        events.append(cast(Event, event))
         out.lines.append(number)
     if not events:
         raise UserError("the session log is empty", name)
@@ -220,12 +228,16 @@ def resume_point(log: LogContents) -> ResumePoint:
     next_rep = 0
     for event in log.events:
         kind = event.get("event")
-        if kind == "rep_start":
-            next_rep = int(event["rep_index"])
-        elif kind == "rep" and event.get("completed") and int(event["rep_index"]) >= next_rep:
-            next_rep = int(event["rep_index"]) + 1
-        elif kind == "session_end" and "next_rep" in event:
-            next_rep = int(event["next_rep"])
+        if kind == EventKind.REP_START.value:
+            next_rep = int(cast(RepStart, event)["rep_index"])
+        elif kind == EventKind.REP.value:
+            rep = cast(Rep, event)
+            if rep.get("completed") and int(rep["rep_index"]) >= next_rep:
+                next_rep = int(rep["rep_index"]) + 1
+        elif kind == EventKind.SESSION_END.value:
+            end_event = cast(SessionEnd, event)
+            if "next_rep" in end_event:
+                next_rep = int(end_event["next_rep"])
     elapsed = 0.0
     for event in log.events:
         for key in ("session_s", "t_end"):

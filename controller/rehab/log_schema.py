@@ -1,17 +1,22 @@
-"""The shape of each session-log event the readers (``report``, ``session --resume``) rely on.
+"""The checks a read applies to each session-log event, derived from the event TypedDicts
+(``rehab/events.py``).
 
 A log is a file anyone can edit; an event whose fields are not what ``SessionLog`` writes (``"rep":
 "x"``, a list where a mapping belongs) is refused as one ``FILE:LINE`` line here, so no reader meets
-it later as a TypeError. Fields not listed are not checked; event kinds not listed are kept as they are.
+it later as a TypeError. Fields an event type does not declare are not checked; event kinds not
+listed are kept as they are.
 """
 from __future__ import annotations
 
 import math
+import types
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Union
 
 from controller.errors import UserError
+from controller.rehab.events import EVENT_TYPES
 
 Check = Callable[[Any], bool]
 
@@ -23,75 +28,68 @@ class FieldSpec:
     required: bool = False
 
 
-def _int(v: Any) -> bool:
+def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _num(v: Any) -> bool:
-    return (isinstance(v, (int, float)) and not isinstance(v, bool)) and math.isfinite(v)
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _opt_num(v: Any) -> bool:
-    return v is None or _num(v)
-
-
-def _str(v: Any) -> bool:
-    return isinstance(v, str)
-
-
-def _bool(v: Any) -> bool:
-    return isinstance(v, bool)
-
-
-def _list_of(check: Check) -> Check:
-    return lambda v: isinstance(v, list) and all(check(x) for x in v)
-
-
-def _dict_of(check: Check) -> Check:
-    return lambda v: isinstance(v, dict) and all(check(x) for x in v.values())
-
-
-def _pair(check: Check) -> Check:
-    return lambda v: isinstance(v, list) and len(v) == 2 and all(check(x) for x in v)
-
-
-INT = FieldSpec(_int, "an integer")
-INT_REQ = FieldSpec(_int, "an integer", required=True)
-NUM = FieldSpec(_opt_num, "a number")
-STR = FieldSpec(_str, "a string")
-STR_REQ = FieldSpec(_str, "a string", required=True)
-BOOL = FieldSpec(_bool, "true or false")
-RANGES = FieldSpec(_dict_of(_pair(_opt_num)), "a mapping of joint -> [low, high] degrees")
-_BLOCK = {"index": _int, "name": _str, "kind": _str, "sets": _int, "reps_per_set": _list_of(_int)}
-BLOCKS = FieldSpec(_list_of(lambda b: isinstance(b, dict) and all(k in b and c(b[k]) for k, c in _BLOCK.items())),
-                   "a list of blocks {index, name, kind, sets, reps_per_set}")
-_WHERE = {"rep_index": INT, "block_name": STR, "set": INT, "rep": INT, "session_s": NUM}
-
-SCHEMA: dict[str, dict[str, FieldSpec]] = {
-    "session_start": {"blocks": BLOCKS, "planned_reps": INT, "speed_factor": NUM, "timer_s": NUM,
-                      "notices": FieldSpec(_list_of(_str), "a list of strings"),
-                      "servos": FieldSpec(_dict_of(_str), "a mapping of servo -> joint"),
-                      "thresholds": FieldSpec(_dict_of(_opt_num), "a mapping of servo -> load"),
-                      "script": STR, "profile": STR, "hand": STR, "script_name": STR, "patient": STR},
-    "rep_start": {**_WHERE, "rep_index": INT_REQ, "block": INT},
-    "rep": {**_WHERE, "rep_index": INT_REQ, "block": INT, "completed": BOOL, "t_start": NUM, "t_end": NUM,
-            "target_deg": RANGES, "rom_deg": RANGES,
-            "peak_load": FieldSpec(_dict_of(_opt_num), "a mapping of joint -> load"), "reversals": INT,
-            "pauses": INT, "faults": FieldSpec(_list_of(_str), "a list of strings"), "motion_s": NUM,
-            "hold_s": NUM, "rest_s": NUM, "rom_fraction": NUM, "speed_dps": NUM, "time_scale": NUM, "reason": STR},
-    "trace": {"rep_index": INT, "block": INT, "t": FieldSpec(_list_of(_opt_num), "a list of numbers"),
-              "load": FieldSpec(_dict_of(_list_of(_opt_num)), "a mapping of joint -> numbers"),
-              "deg": FieldSpec(_dict_of(_list_of(_opt_num)), "a mapping of joint -> numbers")},
-    "reversal": {**_WHERE, "servo": INT, "joint": STR, "angle_deg": NUM, "commanded_deg": NUM, "load": NUM,
-                 "threshold": NUM, "in_a_row": INT},
-    "pause": dict(_WHERE),
-    "resume": {**_WHERE, "paused_s": NUM},
-    "skip": dict(_WHERE),
-    "stop": dict(_WHERE),
-    "fault": {**_WHERE, "servo": INT, "errors": FieldSpec(_list_of(_str), "a list of strings")},
-    "session_end": {"reason": STR_REQ, "reps_completed": INT, "next_rep": INT, "session_s": NUM, "detail": STR},
+_SCALARS: dict[Any, tuple[Check, str]] = {
+    int: (_is_int, "an integer"),
+    float: (_is_num, "a number"),
+    str: (lambda v: isinstance(v, str), "a string"),
+    bool: (lambda v: isinstance(v, bool), "true or false"),
+    type(None): (lambda v: v is None, "null"),
 }
-SCHEMA["session_resume"] = SCHEMA["session_start"]
+
+
+def _check_of(hint: Any) -> tuple[Check, str]:
+    """A check for a value of type ``hint`` as JSON gives it (tuples are lists) and how to name it."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Annotated:
+        check, _ = _check_of(args[0])
+        text, *length = hint.__metadata__
+        if length:
+            n = int(length[0])
+            return (lambda v: check(v) and len(v) == n), str(text)
+        return check, str(text)
+    if hint in _SCALARS:
+        return _SCALARS[hint]
+    if origin in (Union, types.UnionType):
+        checks = [_check_of(a)[0] for a in args]
+        named = [_check_of(a)[1] for a in args if a is not type(None)]
+        return (lambda v: any(c(v) for c in checks)), " or ".join(named)
+    if origin is list:
+        item, what = _check_of(args[0])
+        return (lambda v: isinstance(v, list) and all(item(x) for x in v)), "a list of " + what.removeprefix("a ") + "s"
+    if origin is dict:
+        value, what = _check_of(args[1])
+        return (lambda v: isinstance(v, dict) and all(value(x) for x in v.values())), f"a mapping of {what}s"
+    if typing.is_typeddict(hint):
+        fields = {k: _check_of(h)[0] for k, h in typing.get_type_hints(hint, include_extras=True).items()}
+        needed: frozenset[str] = hint.__required_keys__
+
+        def mapping(v: Any) -> bool:
+            return isinstance(v, dict) and all(c(v[k]) if k in v else k not in needed for k, c in fields.items())
+
+        return mapping, f"a mapping {{{', '.join(k for k in fields if k in needed)}}}"
+    raise TypeError(f"no check for {hint!r}")   # a new field type in events.py: teach this function
+
+
+def _schema_of(event_type: type) -> dict[str, FieldSpec]:
+    required: frozenset[str] = getattr(event_type, "__required_keys__", frozenset())
+    specs = {}
+    for key, hint in typing.get_type_hints(event_type, include_extras=True).items():
+        if key == "event":
+            continue
+        check, expected = _check_of(hint)
+        specs[key] = FieldSpec(check, expected, key in required)
+    return specs
+
+
+SCHEMA: dict[str, dict[str, FieldSpec]] = {kind.value: _schema_of(t) for kind, t in EVENT_TYPES.items()}
 
 
 def check_event(event: dict[str, Any], source: str, line: int) -> None:

@@ -16,6 +16,7 @@ from typing import IO, Any
 from controller.errors import UserError
 from controller.extras import missing_extra
 from controller.names import CHANNELS, FINGERS, joints_of
+from controller.rehab.events import EventKind, Fault, Resume, Reversal, SessionEnd, SessionStart, Trace
 from controller.rehab.log import LogContents
 
 FINGER_COLOURS = {"thumb": "#8c564b", "index": "#1f77b4", "middle": "#2ca02c", "ring": "#d62728", "little": "#9467bd"}
@@ -39,10 +40,10 @@ class SetSummary:
 @dataclass
 class Summary:
     log: LogContents
-    start: dict[str, Any]
+    start: SessionStart
     sets: list[SetSummary]
-    reversals: list[dict[str, Any]]
-    faults: list[dict[str, Any]]
+    reversals: list[Reversal]
+    faults: list[Fault]
     pauses: int
     paused_s: float
     motion_s: float
@@ -83,7 +84,7 @@ def summarize(log: LogContents) -> Summary:
             for joint, (lo, hi) in rep.get("rom_deg", {}).items():
                 s.achieved.setdefault(joint, []).append(hi)
                 s.achieved_lo.setdefault(joint, []).append(lo)
-    ends = log.of("session_end")
+    ends = log.of(EventKind.SESSION_END, SessionEnd)
     end_reason = ends[-1]["reason"] if ends else "killed (no end recorded)"
     session_s = 0.0
     for e in log.events:
@@ -91,12 +92,13 @@ def summarize(log: LogContents) -> Summary:
             v = e.get(k)
             if isinstance(v, (int, float)):
                 session_s = max(session_s, float(v))
-    resumes = log.of("resume")
+    resumes = log.of(EventKind.RESUME, Resume)
     return Summary(
-        log=log, start=start, sets=list(sets.values()), reversals=log.of("reversal"), faults=log.of("fault"),
-        pauses=len(log.of("pause")), paused_s=sum(float(e.get("paused_s", 0.0)) for e in resumes),
+        log=log, start=start, sets=list(sets.values()), reversals=log.of(EventKind.REVERSAL, Reversal),
+        faults=log.of(EventKind.FAULT, Fault),
+        pauses=log.count(EventKind.PAUSE), paused_s=sum(float(e.get("paused_s", 0.0)) for e in resumes),
         motion_s=motion, hold_s=hold, rest_s=rest, session_s=session_s, end_reason=end_reason,
-        runs=len(log.of("session_start")) + len(log.of("session_resume")),
+        runs=log.count(EventKind.SESSION_START) + log.count(EventKind.SESSION_RESUME),
         planned_reps=int(start.get("planned_reps", 0)),
         completed_reps=sum(1 for r in log.reps if r.get("completed")),
     )
@@ -165,10 +167,10 @@ def markdown(summary: Summary, png_name: str | None = "report.png") -> str:
         lines.append("")
     if summary.faults:
         lines += ["## Faults", ""]
-        for e in summary.faults:
-            lines.append(f"- {_mmss(e.get('session_s', 0))}: servo {e.get('servo')}: {', '.join(e.get('errors', []))}")
+        for f in summary.faults:
+            lines.append(f"- {_mmss(f.get('session_s', 0))}: servo {f.get('servo')}: {', '.join(f.get('errors', []))}")
         lines.append("")
-    ends = summary.log.of("session_end")
+    ends = summary.log.of(EventKind.SESSION_END, SessionEnd)
     details = [e["detail"] for e in ends if e.get("detail")]
     if details:
         lines += ["## Stops", ""] + [f"- {d}" for d in details] + [""]
@@ -248,7 +250,7 @@ def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
     ax = fig.add_subplot(grid[1, :])
     traces: dict[str, tuple[list[float], list[float]]] = {}
     last_rep: dict[str, object] = {}
-    for tr in summary.log.of("trace"):
+    for tr in summary.log.of(EventKind.TRACE, Trace):
         ts = tr.get("t") or []
         for joint, values in (tr.get("load") or {}).items():
             xs, ys = traces.setdefault(joint, ([], []))
@@ -257,7 +259,7 @@ def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
                 ys.append(float("nan"))
             last_rep[joint] = tr.get("rep_index")
             for t, v in zip(ts, values, strict=False):
-                if v is not None:
+                if t is not None and v is not None:
                     xs.append(t)
                     ys.append(v)
     for joint in [c for c in CHANNELS if c in traces]:
@@ -265,7 +267,7 @@ def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
         ax.plot(xs, ys, color=_colour(joint), lw=1.1, label=joint)
     thresholds = summary.start.get("thresholds") or {}
     servos = summary.start.get("servos") or {}
-    shown = sorted({float(v) for sid, v in thresholds.items() if servos.get(sid) in traces})
+    shown = sorted({float(v) for sid, v in thresholds.items() if v is not None and servos.get(sid) in traces})
     for value in shown:
         ax.axhline(value, color="0.35", ls="--", lw=0.9)
         ax.annotate(f"reversal threshold {value:g}", (0.995, value), xycoords=("axes fraction", "data"),

@@ -20,10 +20,11 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, cast
 
 from controller.errors import BusFault, UserError
 from controller.formats.filenames import safe_stem
+from controller.rehab.events import Event, EventKind, Fault, Rep, Reversal, SessionStart
 from controller.rehab.executor import Controls, Progress, SessionSource, reversal_settings
 from controller.rehab.limits import HandView
 from controller.rehab.log import FORMAT, VERSION, LogContents, SessionLog, read_log, resume_point
@@ -143,7 +144,7 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 60}:{seconds % 60:02d}"
 
 
-def _start_event(prep: Prepared, kind: str, opts: SessionOptions, where: str) -> dict[str, Any]:
+def _start_event(prep: Prepared, kind: str, opts: SessionOptions, where: str) -> SessionStart:
     plan = prep.plan
     rev = reversal_settings(plan)
     return {
@@ -219,20 +220,23 @@ class ProgressView:
         self.stream.flush()
         self.shown = True
 
-    def event(self, event: dict[str, Any]) -> None:
+    def event(self, event: Event) -> None:
         kind = event.get("event")
         text = None
-        if kind == "rep" and not self.tty:
-            state = "done" if event.get("completed") else event.get("reason", "left")
-            text = (f"rep {event['rep_index'] + 1}/{len(self.plan.reps)}: {event['block_name']} set {event['set']} "
-                    f"rep {event['rep']} {state}")
-        elif kind == "reversal":
-            text = (f"reversal: {event.get('joint')} at {event.get('angle_deg')}° load {event.get('load')} "
-                    f"(threshold {event.get('threshold')}), {event.get('in_a_row')} in a row")
+        if kind == EventKind.REP.value and not self.tty:
+            rep = cast(Rep, event)
+            state = "done" if rep.get("completed") else rep.get("reason", "left")
+            text = (f"rep {rep['rep_index'] + 1}/{len(self.plan.reps)}: {rep.get('block_name')} set {rep.get('set')} "
+                    f"rep {rep.get('rep')} {state}")
+        elif kind == EventKind.REVERSAL.value:
+            rev = cast(Reversal, event)
+            text = (f"reversal: {rev.get('joint')} at {rev.get('angle_deg')}° load {rev.get('load')} "
+                    f"(threshold {rev.get('threshold')}), {rev.get('in_a_row')} in a row")
         elif kind in ("pause", "resume", "skip", "stop"):
             text = {"pause": "paused", "resume": "resumed", "skip": "skipping the block", "stop": "stopping"}[kind]
-        elif kind == "fault":
-            text = f"fault: servo {event.get('servo')}: {', '.join(event.get('errors', []))}"
+        elif kind == EventKind.FAULT.value:
+            fault = cast(Fault, event)
+            text = f"fault: servo {fault.get('servo')}: {', '.join(fault.get('errors', []))}"
         if text is not None:
             self.clear()
             print(f"handctl: {text}", file=self.stream)
@@ -341,7 +345,7 @@ def _run_session(opts: SessionOptions, out: TextIO, endings: Any) -> int:
     exit_code = 0
     started = False
     try:
-        def emit(event: dict[str, Any]) -> None:
+        def emit(event: Event) -> None:
             log.write(event)
             view.event(event)
 

@@ -161,6 +161,12 @@ def log_file(tmp_path: Path, *lines: str, tail: str = "") -> str:
     ('{"event": "rep", "rep_index": 0, "x": ' + "[" * 100_000 + "]" * 100_000 + "}", "nested too deeply"),
     ('{"event": "rep", "rep_index": ' + "1" * 100_000 + "}", "an integer of 100000 digits"),
     (json.dumps({k: v for k, v in REP.items() if k != "block_name"}), "rep event has no 'block_name' field"),
+    # null where the writer always writes a number (the report once met these as a TypeError)
+    (json.dumps({**REP, "motion_s": None}), "rep event: motion_s must be a number, got None"),
+    (json.dumps({**REP, "target_deg": {"index.mcp": [None, 80]}}), "target_deg must be a mapping of joint -> [low, high]"),
+    (json.dumps({**REP, "rom_deg": {"index.mcp": [0, 40, 80]}}), "rom_deg must be a mapping of joint -> [low, high]"),
+    (json.dumps({"event": "trace", "t": [0.1, None]}), "trace event: t must be a list of numbers"),
+    (json.dumps({**START, "event": "session_resume", "blocks": [{"index": 0}]}), "blocks must be a list of blocks"),
 ])
 def test_forged_log_events_are_one_line_in_report(tmp_path, capsys, line, words) -> None:
     path = log_file(tmp_path, json.dumps(REP), line)

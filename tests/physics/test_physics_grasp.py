@@ -11,6 +11,7 @@ import pytest
 
 from controller.cli import main
 from controller.play.config import load_play_setup
+from controller.rehab.events import EventKind, Reversal
 from controller.rehab.log import read_log
 from controller.rehab.runner import SessionOptions, run_session
 
@@ -104,10 +105,10 @@ def _session(tmp_path: Path, objects: list[str]):
 def test_a_rehab_session_on_a_blocked_finger_reverses_on_load(tmp_path):
     # the same session on the free hand: the dynamic loads of a 300°/s move stay below the threshold
     code, free = _session(tmp_path / "free", [])
-    assert code == 0 and free.of("reversal") == [] and free.end["reason"] == "completed"
+    assert code == 0 and free.of(EventKind.REVERSAL, Reversal) == [] and free.end["reason"] == "completed"
     code, log = _session(tmp_path / "blocked", [POST])
     assert code == 0
-    rev = log.of("reversal")
+    rev = log.of(EventKind.REVERSAL, Reversal)
     assert rev, "no reversal"
     assert rev[0]["joint"].startswith("index.") and rev[0]["load"] > rev[0]["threshold"] == 0.5
     assert rev[0]["angle_deg"] < 45.0                 # stopped by the post, short of the planned 60-70°

@@ -1,6 +1,8 @@
 """The session source run tick by tick with plain data: reps, limits, pause/skip/stop, reverse-on-load."""
 from __future__ import annotations
 
+import json
+import typing
 from types import SimpleNamespace
 
 import pytest
@@ -10,7 +12,9 @@ from rehab_helpers import box_hand, drive
 
 from controller.formats.yamlio import loads
 from controller.names import CHANNEL_INDEX, CHANNELS
+from controller.rehab.events import EVENT_TYPES, EventKind
 from controller.rehab.executor import Controls, SessionSource, reversal_settings
+from controller.rehab.log_schema import check_event
 from controller.rehab.planner import plan_session
 from controller.rehab.profile import parse_profile
 from controller.rehab.script import parse_script
@@ -51,6 +55,27 @@ def make(script: str = SCRIPT, profile: str | None = PROFILE, **kw):
 
 def kinds(events, kind):
     return [e for e in events if e["event"] == kind]
+
+
+def test_every_logged_field_is_declared_and_passes_the_log_checks():
+    """The TypedDicts of rehab/events.py are the whole shape: every field the executor writes is
+    declared for its kind, and every event passes the checks a read applies."""
+    _, src, events, controls = make(profile=PROFILE.replace("stop_after: 3", "stop_after: 100"))
+
+    def keys(n, t):
+        if n in (40, 60):
+            controls.request("pause")   # a toggle: pause, then resume
+
+    drive(src, dt=0.01, load=spasm, on_tick=keys)
+    seen = set()
+    for n, event in enumerate(events, start=1):
+        kind = EventKind(event["event"])
+        seen.add(kind)
+        declared = typing.get_type_hints(EVENT_TYPES[kind])
+        assert set(event) <= set(declared), (kind, set(event) - set(declared))
+        check_event(json.loads(json.dumps(event)), "mem", n)
+    assert {EventKind.REP_START, EventKind.REP, EventKind.TRACE, EventKind.REVERSAL, EventKind.PAUSE,
+            EventKind.RESUME, EventKind.SESSION_END} <= seen
 
 
 def test_full_session_logs_every_rep_in_order_and_stays_inside_the_limits():

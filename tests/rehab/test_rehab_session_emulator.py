@@ -19,6 +19,7 @@ from rehab_helpers import write
 
 from controller.names import CHANNEL_INDEX, CHANNELS
 from controller.rehab import runner as runner_module
+from controller.rehab.events import EventKind, Reversal, SessionStart, Trace
 from controller.rehab.executor import SessionSource
 from controller.rehab.log import read_log, resume_point
 from controller.rehab.profile import file_sha256
@@ -105,7 +106,7 @@ def test_a_short_session_logs_every_rep_with_its_achieved_rom(short_run):
         assert rep["t_end"] > rep["t_start"] and rep["motion_s"] > 0
         assert 0 < rep["peak_load"]["index.pip"] < 0.24
         assert rep["reversals"] == 0 and rep["faults"] == []
-        traced = [e for e in log.of("trace") if e["rep_index"] == rep["rep_index"]]
+        traced = [e for e in log.of(EventKind.TRACE, Trace) if e["rep_index"] == rep["rep_index"]]
         assert traced and sum(len(e["t"]) for e in traced) >= 5
         assert set(traced[0]["load"]) == set(rep["rom_deg"])
     assert reps[0]["rom_deg"]["index.pip"][1] == pytest.approx(60.0, abs=2.0)
@@ -167,7 +168,7 @@ def test_a_spasm_triggers_a_reversal_that_is_logged(tmp_path):
     code, log_path = run(tmp_path, script, sim_faults="spasm:joint=index.pip,from=35,to=70,gain=20")
     assert code == 0
     log = read_log(log_path)
-    rev = log.of("reversal")
+    rev = log.of(EventKind.REVERSAL, Reversal)
     assert rev, "no reversal"
     first = rev[0]
     assert first["joint"] == "index.pip" and first["servo"] == 5
@@ -246,7 +247,7 @@ def test_sigkill_mid_rep_leaves_a_log_that_resume_continues(tmp_path):
     assert kinds.count("session_start") == 1 and kinds.count("session_resume") == 1
     assert sorted(r["rep_index"] for r in log.reps if r["completed"]) == [0, 1, 2, 3, 4]
     assert log.end["reason"] == "completed"
-    resume = log.of("session_resume")[0]
+    resume = log.of(EventKind.SESSION_RESUME, SessionStart)[0]
     assert resume["next_rep"] == 2 and resume["elapsed_s"] >= point.elapsed_s - 1e-9
     # Session time goes on from where the first run stopped.
     assert log.reps[-1]["t_end"] > resume["elapsed_s"]
