@@ -72,6 +72,15 @@ class JointGeometry:
         return _shortening(self.a_mm, self.b_mm, self.theta_max_deg)
 
 
+def check_tick_values(values: Sequence[float], n: int, what: str) -> None:
+    """ValueError unless ``values`` are ``n`` numbers without a NaN (the scalar tick paths' one check)."""
+    if len(values) != n:
+        raise ValueError(f"expected {n} values, got {len(values)}")
+    total = sum(values)
+    if total != total:
+        raise ValueError(f"{what} contains NaN")
+
+
 def _shortening(a: float, b: float, theta_deg: float) -> float:
     """ℓ(0) − ℓ(θ) for θ ≥ 0 as 4ab sin²(θ/2) / (ℓ(0) + ℓ(θ))."""
     s = math.sin(0.5 * theta_deg * DEG2RAD)
@@ -179,11 +188,7 @@ class Kinematics:
     # -- scalar tick path ---------------------------------------------------------------------
     def theta_deg_tick(self, u: Sequence[float]) -> list[float]:
         """15 contractions → 15 angles (deg), plain floats; the same formulas as ``theta_deg``."""
-        if len(u) != len(self._tick):
-            raise ValueError(f"expected {len(self._tick)} values, got {len(u)}")
-        total = sum(u)
-        if total != total:
-            raise ValueError("u contains NaN")
+        check_tick_values(u, len(self._tick), "u")
         asin, sqrt, k = math.asin, math.sqrt, 2.0 * RAD2DEG
         # one comprehension (no per-joint calls): d = chord shortening, q = sin²(θ/2)
         return [((r if (r := k * asin(sqrt(q if q < 1.0 else 1.0))) < tmax else tmax) if v < 1.0 else tmax) if v >= u0
@@ -194,11 +199,7 @@ class Kinematics:
 
     def u_from_theta_tick(self, theta_deg: Sequence[float]) -> list[float]:
         """15 angles (deg) → 15 contractions, plain floats; the same formulas as ``u_from_theta``."""
-        if len(theta_deg) != len(self._tick_inv):
-            raise ValueError(f"expected {len(self._tick_inv)} values, got {len(theta_deg)}")
-        total = sum(theta_deg)
-        if total != total:
-            raise ValueError("theta contains NaN")
+        check_tick_values(theta_deg, len(self._tick_inv), "theta")
         tan, sqrt, half = math.tan, math.sqrt, 0.5 * DEG2RAD
         return [((r if (r := u0 + q / (ell0 + sqrt(ell0_sq - q)) * inv_rate) < 1.0 else 1.0) if t < tmax else 1.0) if t >= 0.0
                 else u0 * (1.0 - (t if t > tmin else tmin) / tdiv)

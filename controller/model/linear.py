@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.model.kinematics import JointGeometry, Kinematics
+from controller.model.kinematics import JointGeometry, Kinematics, check_tick_values
 
 
 @dataclass(frozen=True)
@@ -167,12 +167,8 @@ class MixedKinematics:
 
     # -- scalar tick path ---------------------------------------------------------------------
     def theta_deg_tick(self, u: Sequence[float]) -> list[float]:
-        if len(u) != len(self.joints):
-            raise ValueError(f"expected {len(self.joints)} values, got {len(u)}")
+        check_tick_values(u, len(self.joints), "u")
         if self._all_linear:
-            total = sum(u)
-            if total != total:
-                raise ValueError("u contains NaN")
             # _theta inlined (one comprehension, no calls): the same operations in the same order
             return [hi if v >= 1.0 else lo if v <= 0.0 else
                     (lo if (t := (n + (v - u0) * up if v >= u0 else n - (u0 - v) * down)) < lo else hi if t > hi else t)
@@ -186,12 +182,8 @@ class MixedKinematics:
         return out
 
     def u_from_theta_tick(self, theta: Sequence[float]) -> list[float]:
-        if len(theta) != len(self.joints):
-            raise ValueError(f"expected {len(self.joints)} values, got {len(theta)}")
+        check_tick_values(theta, len(self.joints), "theta")
         if self._all_linear:
-            total = sum(theta)
-            if total != total:
-                raise ValueError("theta contains NaN")
             return [(u0 if n >= hi else 1.0) if x >= hi else (u0 if n <= lo else 0.0) if x <= lo else
                     (0.0 if (v := (u0 + (x - n) * iu if x >= n else u0 - (n - x) * idn)) < 0.0
                      else 1.0 if v > 1.0 else v)
