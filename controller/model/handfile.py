@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from controller.errors import UserError
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
 DEFAULT_HAND_RELATIVE = os.path.join("configs", "hand.yaml")
 
@@ -27,7 +30,7 @@ def default_hand_path() -> str:
                     f"current directory); pass --hand FILE")
 
 
-def load_hand_arg(path: str | None) -> Any:
+def load_hand_arg(path: str | None) -> HandModel:
     """Load the hand a command was given (``--hand``), or the default one."""
     from controller.model.hand import load_hand
     return load_hand(path if path else default_hand_path())

@@ -17,9 +17,12 @@ constraint names, as the constraint engine reports them.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
 DIP_RATIO = 2.0 / 3.0   # paper eq. (2)
 
@@ -27,7 +30,7 @@ DIP_RATIO = 2.0 / 3.0   # paper eq. (2)
 class Pose:
     """u → θ for one hand and one motion (which channels the motion writes decides the dip rule)."""
 
-    def __init__(self, hand: Any, given: Iterable[str]) -> None:
+    def __init__(self, hand: HandModel, given: Iterable[str]) -> None:
         self.hand = hand
         self.kinematics = hand.kinematics
         self.constraints = hand.constraints

@@ -17,10 +17,22 @@ joint; it counts as "distal" here only in that E and T also need it straight).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 from controller.errors import UserError
 from controller.names import CHANNEL_INDEX, CHANNELS, FINGERS
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
+    from controller.model.pose import Pose
+
+
+class EndsSomewhere(Protocol):
+    """What the final-posture check needs of a motion (motion/load.py's ``Motion`` has it)."""
+
+    duration: float
+
+    def sample(self, t: float) -> list[float]: ...
 
 POSTURES: dict[str, str] = {"E": "extended", "F": "flexed", "H": "hook", "T": "tabletop"}
 UNCLASSIFIED = "?"
@@ -79,7 +91,7 @@ def describe_finger(finger: str, theta_deg: Sequence[float], channels: Sequence[
     return ", ".join(text for _, text in sorted(parts))
 
 
-def check_final(motion: Any, pose: Any, hand: Any) -> list[UserError]:
+def check_final(motion: EndsSomewhere, pose: Pose, hand: HandModel) -> list[UserError]:
     """Problems with a motion's ``final:`` field: each finger it names must end in that posture.
 
     The final posture is the motion's pose at its end (after the dip rule and constraints).
@@ -90,7 +102,7 @@ def check_final(motion: Any, pose: Any, hand: Any) -> list[UserError]:
     u = motion.sample(float(motion.duration))
     theta, _active = pose.theta_deg_tick(u)
     channels = tuple(getattr(hand, "channels", ()) or CHANNELS)
-    got = classify_hand(theta, hand.theta_max_deg, channels)
+    got = classify_hand(theta, [float(x) for x in hand.theta_max_deg], channels)
     source = getattr(motion, "source", None)
     line = getattr(motion, "final_line", None)
     problems = []

@@ -17,7 +17,7 @@ import math
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from controller.formats.yamlio import load_file
 from controller.model.posture import POSTURES
 from controller.motion import curves
 from controller.names import CHANNELS, FINGERS, joints_of
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
 SHAPES: tuple[str, ...] = ("hold", "linear", "exp", "log", "power", "sine", "cosine", "keyframes")
 GESTURE_FIELDS = frozenset({"name", "description", "final", "duration", "repeat", "loop", "speed", "channels"})
@@ -123,18 +126,18 @@ def ignoring_missing(on: bool = True) -> Iterator[None]:
         _IGNORE_MISSING.reset(token)
 
 
-def load_gesture(path: str | os.PathLike[str], hand: Any, ignore_missing: bool = False) -> Gesture:
+def load_gesture(path: str | os.PathLike[str], hand: HandModel, ignore_missing: bool = False) -> Gesture:
     """Read a gesture file; ``hand`` supplies the channels and the open-hand u0 (``hand.u0``)."""
     source = os.fspath(path)
     return parse_gesture(load_file(source), source, hand, ignore_missing)
 
 
-def hand_channels(hand: Any) -> tuple[str, ...]:
+def hand_channels(hand: HandModel) -> tuple[str, ...]:
     """The hand's channels (a ``HandModel``; a bare stand-in with only ``u0`` has the default 15)."""
     return tuple(getattr(hand, "channels", ()) or CHANNELS)
 
 
-def parse_gesture(data: Any, source: str, hand: Any, ignore_missing: bool = False) -> Gesture:
+def parse_gesture(data: Any, source: str, hand: HandModel, ignore_missing: bool = False) -> Gesture:
     """Build a :class:`Gesture` from loaded YAML (a ``LineDict``).
 
     A channel the hand lacks: if the hand has a rule for it (a passive joint), the track is dropped
@@ -219,7 +222,7 @@ def parse_gesture(data: Any, source: str, hand: Any, ignore_missing: bool = Fals
     )
 
 
-def _passive_channels(hand: Any) -> dict[str, str]:
+def _passive_channels(hand: HandModel) -> dict[str, str]:
     """Passive channels of the hand → a description of their rule."""
     out = {}
     joints = getattr(hand, "joints", {})

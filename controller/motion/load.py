@@ -8,13 +8,16 @@ needed); anything else is a gesture (``controller.motion.gesture``). ``render``,
 from __future__ import annotations
 
 import os
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from controller.errors import UserError
 from controller.formats.yamlio import load_file
 from controller.motion.gesture import parse_gesture
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
 
 @runtime_checkable
@@ -39,7 +42,7 @@ def is_sequence_data(data: Any) -> bool:
     return isinstance(data, dict) and "sequence" in data
 
 
-def motion_from_data(data: Any, source: str, hand: Any) -> Motion:
+def motion_from_data(data: Any, source: str, hand: HandModel) -> Motion:
     """A Motion from already-loaded YAML."""
     if is_sequence_data(data):
         try:
@@ -54,7 +57,7 @@ def motion_from_data(data: Any, source: str, hand: Any) -> Motion:
     return parse_gesture(data, source, hand)
 
 
-def load_motion(path: str | os.PathLike[str], hand: Any, ignore_missing: bool = False) -> Motion:
+def load_motion(path: str | os.PathLike[str], hand: HandModel, ignore_missing: bool = False) -> Motion:
     """Load a gesture or sequence file; ``UserError`` (FILE:LINE) on bad input. ``ignore_missing``:
     channels the hand lacks are skipped with a warning (else one error naming the channel)."""
     from controller.motion.gesture import ignoring_missing

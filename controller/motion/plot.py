@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,10 @@ from controller.errors import UserError
 from controller.extras import missing_extra
 from controller.motion.render import Rendered
 from controller.names import CHANNEL_INDEX, CHANNELS, FINGERS, joints_of
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
+    from controller.motion.load import Motion
 
 FINGER_COLOURS = {"thumb": "#7b3294", "index": "#1f77b4", "middle": "#2ca02c", "ring": "#ff7f0e",
                   "little": "#d62728"}
@@ -79,7 +83,7 @@ def spread(values: list[float], gap: float) -> list[float]:
     return out
 
 
-def _mark_segment_ends(ax: Any, motion: Any, given: list[str], t_end: float) -> None:
+def _mark_segment_ends(ax: Any, motion: Motion, given: list[str], t_end: float) -> None:
     """A dot where one segment hands over to the next (first pass), labelled when it is a simple fraction."""
     tracks = getattr(motion, "tracks", None)
     speed = float(getattr(motion, "speed", 1.0) or 1.0)
@@ -112,7 +116,7 @@ def _fraction_label(u: float) -> str:
     return f"{u:.2f}"
 
 
-def finger_geometry(hand: Any, finger: str) -> tuple[float, tuple[float, float, float]]:
+def finger_geometry(hand: HandModel, finger: str) -> tuple[float, tuple[float, float, float]]:
     """(L in mm, bone lengths in mm, proximal to distal) of a finger, from the hand model."""
     spec = hand.fingers[finger]
     bones = tuple(float(b) for b in spec.bones_mm)
@@ -130,12 +134,12 @@ def finger_points(bones: tuple[float, float, float], angles_deg: tuple[float, fl
     return np.array(pts)
 
 
-def moving_fingers(motion: Any) -> list[str]:
+def moving_fingers(motion: Motion) -> list[str]:
     fingers = [f for f in FINGERS if any(f"{f}.{j}" in motion.given for j in joints_of(f))]
     return fingers or ["index"]
 
 
-def plot_motion(motion: Any, rendered: Rendered, hand: Any, out_path: str | IO[bytes], snapshots: int = SNAPSHOTS,
+def plot_motion(motion: Motion, rendered: Rendered, hand: HandModel, out_path: str | IO[bytes], snapshots: int = SNAPSHOTS,
                 fmt: str | None = None) -> None:
     """Draw the figure and save it to ``out_path`` (a path or a binary file; PNG, or any format
     matplotlib knows, by ``fmt`` or the path's extension)."""

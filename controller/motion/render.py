@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
 from controller.errors import UserError
 from controller.names import CHANNELS
+
+if TYPE_CHECKING:
+    from controller.model.pose import Pose
+    from controller.motion.load import Motion
 
 MAX_RATE_HZ = 100_000.0
 MAX_ROWS = 20_000_000       # 20 M rows x 31 columns would be a > 3 GB CSV: surely a mistake
@@ -77,7 +81,7 @@ def time_grid(total: float, rate: float) -> np.ndarray:
     return t
 
 
-def passes_of(motion: Any) -> int:
+def passes_of(motion: Motion) -> int:
     """How many passes a render covers: ``repeat`` of them (one for a looping motion)."""
     return 1 if getattr(motion, "loop", False) else int(getattr(motion, "repeat", 1) or 1)
 
@@ -91,7 +95,7 @@ def motion_time(t: np.ndarray, duration: float, passes: int) -> np.ndarray:
     return np.where(t >= passes * duration, duration, local)
 
 
-def render(motion: Any, pose: Any, rate: float = 100.0, passes: int | None = None) -> Rendered:
+def render(motion: Motion, pose: Pose, rate: float = 100.0, passes: int | None = None) -> Rendered:
     """Sample ``motion`` at ``rate`` Hz through the pose pipeline (vectorized)."""
     passes = passes_of(motion) if passes is None else passes
     duration = float(motion.duration)

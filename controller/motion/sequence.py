@@ -37,7 +37,7 @@ import os
 from bisect import bisect_right
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,6 +46,11 @@ from controller.formats.fields import Fields
 from controller.motion import library as gesture_library
 from controller.motion.transitions import SHAPES, TimeScaling, TooFast, Transition, TransitionSettings, plan_transition
 from controller.names import CHANNELS, FINGERS
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
+    from controller.model.pose import Pose
+    from controller.motion.load import Motion
 
 SEQUENCE_FIELDS = frozenset({"name", "description", "sequence", "hold", "transition", "start", "end", "repeat",
                              "loop", "library"})
@@ -206,7 +211,7 @@ def read_steps(items: Any, source: str, hold: float, transition: TransitionSetti
     return steps
 
 
-def load_sequence(data: Any, source: str, hand: Any) -> SequenceMotion:
+def load_sequence(data: Any, source: str, hand: HandModel) -> SequenceMotion:
     """A :class:`SequenceMotion` from a loaded sequence file (``UserError`` FILE:LINE on bad input)."""
     top = Fields(data, source, "sequence file")
     top.reject_unknown(SEQUENCE_FIELDS)
@@ -245,7 +250,7 @@ def _file(source: str) -> str | None:
 class _Resolver:
     """Loads each referenced motion once and knows its pose (for the final/first postures)."""
 
-    def __init__(self, hand: Any, source: str, base_dir: str, library: str | None) -> None:
+    def __init__(self, hand: HandModel, source: str, base_dir: str, library: str | None) -> None:
         self.hand = hand
         self.source = source
         self.base_dir = base_dir
@@ -283,7 +288,7 @@ def _constant(theta: list[float]) -> tuple[Callable[[float], list[float]], Calla
     return at, many
 
 
-def _gesture_path(motion: Any, pose: Any, speed: float
+def _gesture_path(motion: Motion, pose: Pose, speed: float
                   ) -> tuple[Callable[[float], list[float]], Callable[[np.ndarray], np.ndarray]]:
     def at(t: float) -> list[float]:
         return list(pose.theta_deg_tick(motion.sample(t * speed))[0])
@@ -295,7 +300,7 @@ def _gesture_path(motion: Any, pose: Any, speed: float
 
 
 class _Timeline:
-    def __init__(self, hand: Any, source: str) -> None:
+    def __init__(self, hand: HandModel, source: str) -> None:
         self.hand = hand
         self.source = source
         self.parts: list[Part] = []
@@ -325,14 +330,14 @@ class _Timeline:
         self.add("hold", label, duration, at, many)
 
 
-def open_posture(hand: Any) -> list[float]:
+def open_posture(hand: HandModel) -> list[float]:
     """The open, relaxed hand (u = u0 everywhere) after the pose pipeline."""
     from controller.model.pose import Pose
 
     return list(Pose(hand, frozenset()).theta_deg_tick(list(np.asarray(hand.u0, dtype=float)))[0])
 
 
-def build_sequence(steps: Sequence[Step], hand: Any, *, source: str = "<sequence>", name: str = "sequence",
+def build_sequence(steps: Sequence[Step], hand: HandModel, *, source: str = "<sequence>", name: str = "sequence",
                    description: str = "", base_dir: str | None = None, library: str | None = None,
                    start: str = OPEN, start_line: int | None = None, end: str = "stay", repeat: int = 1,
                    loop: bool = False) -> SequenceMotion:
@@ -402,7 +407,7 @@ def _peak_speed(many: Callable[[np.ndarray], np.ndarray], length: float, rate: f
     return np.max(np.abs(np.diff(many(ts), axis=0)), axis=0) / (ts[1] - ts[0])
 
 
-def _warn_if_too_fast(warnings: list[str], many: Callable[[np.ndarray], np.ndarray], length: float, hand: Any,
+def _warn_if_too_fast(warnings: list[str], many: Callable[[np.ndarray], np.ndarray], length: float, hand: HandModel,
                       step: Step, source: str) -> None:
     """A gesture played as its own curves may move a joint faster than the hand's max speed: say so,
     and whether a slower step ``speed:`` would help. It does not where a curve meets the open hand u0
@@ -438,7 +443,7 @@ def split_names(words: Sequence[str]) -> list[str]:
     return out
 
 
-def sequence_from_names(names: Sequence[str], hand: Any, *, hold: float = DEFAULT_HOLD_S,
+def sequence_from_names(names: Sequence[str], hand: HandModel, *, hold: float = DEFAULT_HOLD_S,
                         transition: TransitionSettings | None = None, library: str | None = None,
                         end: str = "stay", source: str = "<command line>") -> SequenceMotion:
     """Chain library gestures by name, each reached by a planned transition and held ``hold`` s."""

@@ -13,17 +13,20 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from controller.play.safety import SafetyConfig, SafetyPolicy
 from controller.play.target import BusSection
 from controller.transmission.calibration_file import Calibration, calibration_path, load_calibration
 from controller.transmission.mapping import ServoSpec, TendonMapping, parse_servos
 
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
+
 
 @dataclass
 class PlaySetup:
-    hand: Any                       # controller.model.hand.HandModel
+    hand: HandModel                       # controller.model.hand.HandModel
     specs: list[ServoSpec]
     calibration: Calibration
     mapping: TendonMapping

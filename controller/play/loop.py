@@ -21,7 +21,7 @@ from __future__ import annotations
 import gc
 import math
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from contextlib import suppress
 from typing import Any, Protocol
 
@@ -54,13 +54,13 @@ _Sent = tuple[float, list[float], list[int], bool]
 
 
 class HandLimits(Protocol):
-    """What the loop needs of a hand: each joint's range and speed limit."""
+    """What the loop needs of a hand: each joint's range and speed limit (channel order)."""
 
     @property
-    def theta_max_deg(self) -> Sequence[float]: ...
+    def theta_max_deg(self) -> Iterable[float]: ...
 
     @property
-    def max_speed_dps(self) -> Sequence[float]: ...
+    def max_speed_dps(self) -> Iterable[float]: ...
 
 
 class RealtimeLoop:

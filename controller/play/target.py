@@ -13,13 +13,16 @@ import contextlib
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from controller.bus.base import Bus, BusError, ServoInfo, ServoState
 from controller.errors import BusFault, UserError
 from controller.formats.fields import Fields
 from controller.play.clock import Clock
 from controller.transmission.mapping import TendonMapping
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
 PROTOCOLS = ("dynamixel", "feetech")
 _BUS_FIELDS = ("protocol", "baud", "rate_hz", "feedback_every", "write_eeprom")
@@ -106,7 +109,7 @@ def _note(message: str) -> None:
 
 
 @contextlib.contextmanager
-def target_bus(hand: Any, mapping: TendonMapping, port: str | None, protocol: str | None, baud: int | None,
+def target_bus(hand: HandModel, mapping: TendonMapping, port: str | None, protocol: str | None, baud: int | None,
                dry_run: bool = False, sim_faults: str | None = None, clock: Clock | None = None,
                out: TextIO | None = None) -> Iterator[tuple[Bus, str]]:
     """An open bus for ``mapping``'s servos (see the module docstring); closes it on exit."""
@@ -135,7 +138,7 @@ def target_bus(hand: Any, mapping: TendonMapping, port: str | None, protocol: st
         yield bus, f"{what} ({bus.protocol})"
 
 
-def _open(protocol: str | None, port: str, baud: int | None, mapping: TendonMapping, hand: Any,
+def _open(protocol: str | None, port: str, baud: int | None, mapping: TendonMapping, hand: HandModel,
           write_eeprom: bool = True) -> Bus:
     from controller.bus import open_bus
 
@@ -159,7 +162,7 @@ def _check_modes(bus: Bus, mapping: TendonMapping, write_eeprom: bool) -> None:
                        err.servo_id) from None
 
 
-def _start_emulator(stack: contextlib.ExitStack, hand: Any, protocol: str | None, baud: int | None,
+def _start_emulator(stack: contextlib.ExitStack, hand: HandModel, protocol: str | None, baud: int | None,
                     faults: str | None) -> tuple[str, str]:
     try:
         from firmware_sim import Emulator

@@ -9,18 +9,21 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 from controller.names import CHANNELS
 from controller.rehab.limits import EffectiveLimits, Limiter
 from controller.rehab.planner import GesturePlan, Hold, Move, Notice, Play, Step, warmup_fraction
 from controller.rehab.script import Block
 
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
+
 SAMPLE_HZ = 100.0
 MOVING_DEG = 0.5
 
 
-def gesture_loader(hand: Any) -> Callable[[Block, EffectiveLimits, Limiter, str, float], GesturePlan]:
+def gesture_loader(hand: HandModel) -> Callable[[Block, EffectiveLimits, Limiter, str, float], GesturePlan]:
     """The planner's hook for gesture blocks, for one hand model."""
 
     def load(block: Block, limits: EffectiveLimits, limiter: Limiter, script_source: str,

@@ -11,7 +11,7 @@ session × profile pair among the paths, the way ``handctl validate SCRIPT PROFI
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from controller.errors import UserError
 from controller.formats.yamlio import load_file
@@ -20,8 +20,12 @@ from controller.rehab.planner import Notice, plan_session
 from controller.rehab.profile import load_profile
 from controller.rehab.script import MAX_FILE_BYTES, load_script
 
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
-def _hand(hand: Any) -> Any:
+
+def _hand(hand: HandModel | str | None) -> HandModel:
+    """The hand to validate against: the given model, or one loaded from a path (None: the default hand)."""
     if hand is None or isinstance(hand, str):
         from controller.model.handfile import load_hand_arg
 
@@ -40,7 +44,7 @@ def kind_of(path: str) -> str | None:
     return None
 
 
-def validate_file(path: str, hand: Any = None) -> list[UserError]:
+def validate_file(path: str, hand: HandModel | None = None) -> list[UserError]:
     """Every problem of one session script or profile file (empty: valid)."""
     try:
         kind = kind_of(path)
@@ -62,7 +66,7 @@ def validate_file(path: str, hand: Any = None) -> list[UserError]:
     return []
 
 
-def pair_notices(script_path: str, profile_path: str, hand: Any = None) -> list[Notice]:
+def pair_notices(script_path: str, profile_path: str, hand: HandModel | None = None) -> list[Notice]:
     """What ``profile`` will change in ``script`` (limits, speeds, the hand's constraints, the timer)."""
     from controller.rehab.gestures import gesture_loader
 
@@ -72,7 +76,7 @@ def pair_notices(script_path: str, profile_path: str, hand: Any = None) -> list[
     return list(plan.notices)
 
 
-def check_paths(paths: Sequence[str], hand: Any = None) -> list[UserError]:
+def check_paths(paths: Sequence[str], hand: HandModel | None = None) -> list[UserError]:
     """Problems of each rehab file alone, then the notices of every session × profile pair."""
     out: list[UserError] = []
     sessions: list[str] = []
