@@ -49,6 +49,8 @@ from controller.names import CHANNELS, FINGERS
 
 if TYPE_CHECKING:
     from controller.model.hand import HandModel
+    from controller.model.kinematics import Kinematics
+    from controller.model.linear import MixedKinematics
     from controller.model.pose import Pose
     from controller.motion.load import Motion
 
@@ -100,7 +102,7 @@ class SequenceMotion:
     description: str
     source: str
     parts: list[Part]
-    kinematics: Any
+    kinematics: Kinematics | MixedKinematics
     final: dict[str, str] = field(default_factory=dict)
     final_line: int | None = None
     warnings: list[str] = field(default_factory=list)

@@ -26,7 +26,7 @@ import math
 from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -132,7 +132,7 @@ class Move:
     duration: float
     scaling: TimeScaling
     projected: bool = False               # samples are projected onto the constraints (last resort)
-    constraints: Any = None               # needed when projected
+    constraints: ConstraintSet | None = None   # needed when projected
 
     def theta_at(self, t: float) -> list[float]:
         w = self.scaling.w(t / self.duration)
@@ -143,7 +143,7 @@ class Move:
     def theta_many(self, ts: np.ndarray) -> np.ndarray:
         w = self.scaling.w_many(np.asarray(ts, dtype=float) / self.duration)
         theta = self.start[None, :] + w[:, None] * (self.end - self.start)[None, :]
-        if self.projected:
+        if self.projected and self.constraints is not None:
             theta = np.asarray(self.constraints.apply(theta)[0], dtype=float)
         return theta
 
@@ -201,7 +201,7 @@ def _line(a: np.ndarray, b: np.ndarray, n: int = CHECK_POINTS) -> np.ndarray:
     return a[None, :] + s[:, None] * (b - a)[None, :]
 
 
-def critical_fractions(constraints: Any, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def critical_fractions(constraints: ConstraintSet, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Fractions s ∈ (0, 1) of the line ``a → b`` where a coupling table's breakpoint is crossed.
 
     Static limits are linear and every coupling bound is piecewise linear in another joint's angle,
@@ -224,7 +224,7 @@ def critical_fractions(constraints: Any, a: np.ndarray, b: np.ndarray) -> np.nda
     return np.unique(np.array(out, dtype=float))
 
 
-def _check_path(constraints: Any, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _check_path(constraints: ConstraintSet, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Postures on the line ``a → b`` that decide its feasibility: an even grid plus the exact
     critical fractions (see :func:`critical_fractions`)."""
     s = np.union1d(np.linspace(0.0, 1.0, CHECK_POINTS), critical_fractions(constraints, a, b))
@@ -248,9 +248,9 @@ def _pieces(a: np.ndarray, b: np.ndarray, constraints: ConstraintSet | None, dep
     return _pieces(a, via, constraints, depth - 1) + _pieces(via, b, constraints, depth - 1)
 
 
-def _path_rate(a: np.ndarray, b: np.ndarray, projected: bool, constraints: Any) -> np.ndarray:
+def _path_rate(a: np.ndarray, b: np.ndarray, projected: bool, constraints: ConstraintSet | None) -> np.ndarray:
     """Max |dθ/ds| per joint along the piece (exact for a line, finite differences if projected)."""
-    if not projected:
+    if not projected or constraints is None:
         return np.abs(b - a)
     path = np.asarray(constraints.apply(_line(a, b, 4 * CHECK_POINTS))[0], dtype=float)
     return np.max(np.abs(np.diff(path, axis=0)), axis=0) * (4 * CHECK_POINTS - 1)

@@ -24,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 from controller.names import CHANNEL_INDEX
 from controller.rehab.events import Event, SessionEnd, Where
@@ -32,6 +32,9 @@ from controller.rehab.events import Rep as RepEvent
 from controller.rehab.limits import Limiter
 from controller.rehab.planner import Hold, Move, Plan, Play, Rep, Step
 from controller.rehab.trajectory import interpolate, move_duration, progress
+
+if TYPE_CHECKING:
+    from controller.play.source import Feedback
 
 TRACE_PERIOD_S = 0.1
 TRACE_FLUSH_S = 1.0      # a trace event (10 samples) per second: small writes, at most 1 s lost on a kill
@@ -186,7 +189,7 @@ class SessionSource:
             event["detail"] = detail
         self._send(event)
 
-    def target(self, t: float, feedback: Any) -> list[float] | None:
+    def target(self, t: float, feedback: Feedback | None) -> list[float] | None:
         dt = 0.0 if self.last_t is None else max(0.0, t - self.last_t)
         self.last_t = t
         self.tick_dt = dt if not self.paused else 0.0
@@ -375,7 +378,7 @@ class SessionSource:
             else:
                 stats.motion_s += dt
 
-    def _observe(self, fb: Any) -> None:
+    def _observe(self, fb: Feedback) -> None:
         self._faults(fb)
         rep = self.current_rep
         stats = self.stats
@@ -421,7 +424,7 @@ class SessionSource:
                     "load": stats.trace_load, "deg": stats.trace_deg})
         stats.trace_t, stats.trace_load, stats.trace_deg = [], {}, {}
 
-    def _faults(self, fb: Any) -> None:
+    def _faults(self, fb: Feedback) -> None:
         for sid, names in (fb.errors or {}).items():
             names = tuple(names or ())
             if names != self.fault_seen.get(sid, ()):
@@ -433,7 +436,7 @@ class SessionSource:
                     self._send({"event": "fault", "servo": sid, "errors": list(names),
                                 "session_s": _r(self.session_s + self.elapsed_offset), **self._where()})
 
-    def _check_load(self, fb: Any) -> None:
+    def _check_load(self, fb: Feedback) -> None:
         policy = self.reversal
         if policy is None or self.paused or self.ending is not None or self.step_i >= len(self.steps):
             return
@@ -453,7 +456,7 @@ class SessionSource:
                 self._reverse(sid, float(load), limit, fb)
                 return
 
-    def _reverse(self, sid: int, load: float, limit: float, fb: Any) -> None:
+    def _reverse(self, sid: int, load: float, limit: float, fb: Feedback) -> None:
         policy = self.reversal
         assert policy is not None and self.stats is not None
         rep = self.current_rep

@@ -20,7 +20,7 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO, cast
+from typing import TYPE_CHECKING, TextIO, cast
 
 from controller.errors import BusFault, UserError
 from controller.formats.filenames import safe_stem
@@ -31,6 +31,10 @@ from controller.rehab.log import FORMAT, VERSION, LogContents, SessionLog, read_
 from controller.rehab.planner import Plan, plan_session
 from controller.rehab.profile import Profile, file_sha256, load_profile
 from controller.rehab.script import SessionScript, load_script
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
+    from controller.play.ending import SignalEndings
 
 BAR_WIDTH = 24
 
@@ -58,7 +62,7 @@ class SessionOptions:
 class Prepared:
     script: SessionScript
     profile: Profile
-    hand_model: Any
+    hand_model: HandModel
     plan: Plan
     resume_log: LogContents | None
     start_rep: int
@@ -313,7 +317,7 @@ def run_session(opts: SessionOptions, out: TextIO | None = None) -> int:
     return run_command(lambda endings: _run_session(opts, stream, endings), stream)
 
 
-def _run_session(opts: SessionOptions, out: TextIO, endings: Any) -> int:
+def _run_session(opts: SessionOptions, out: TextIO, endings: SignalEndings) -> int:
     prep = prepare(opts, out)
     describe_plan(prep, out)
     if opts.check:
