@@ -14,7 +14,6 @@ calibrated limits afterwards) and --stats.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import subprocess
@@ -36,19 +35,9 @@ GESTURE = ROOT / "gestures" / "three.yaml"
 def goals_outside_limits(record: Path, hand: str | None) -> int:
     """Goals in ``record`` outside their servo's calibrated limits (must be 0)."""
     from controller.play.config import load_play_setup
+    from controller.play.recorder import goals_outside_limits as outside
 
-    mapping = load_play_setup(hand).mapping
-    with record.open(newline="") as fh:
-        rows = csv.reader(fh)
-        header = next(rows)
-        cols = [(header.index(f"servo{sid}.goal"), mapping.min_ticks[i], mapping.max_ticks[i])
-                for i, sid in enumerate(mapping.ids)]
-        bad = 0
-        for row in rows:
-            for col, lo, hi in cols:
-                if not lo <= int(row[col]) <= hi:
-                    bad += 1
-    return bad
+    return outside(record, load_play_setup(hand).mapping.limits())
 
 
 def play(seconds: float, rate: float, faults: str | None, hand: str | None) -> dict[str, Any]:

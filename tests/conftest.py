@@ -114,3 +114,24 @@ def _no_leaked_buses_or_processes() -> Iterator[None]:
     before_pids = set(_children())
     yield
     _check(before_buses, before_pids, "this test")
+
+
+@pytest.fixture
+def break_on_call(monkeypatch: pytest.MonkeyPatch):
+    """``break_on_call(cls, "method", n, error)``: ``cls.method`` raises ``error`` on its n-th call and
+    works normally otherwise (a bug that shows only mid-run). Returns the call counter."""
+
+    def arm(cls: type, name: str, n: int, error: BaseException) -> dict[str, int]:
+        real = getattr(cls, name)
+        calls = {"n": 0}
+
+        def broken(self: object, *args: object, **kwargs: object) -> object:
+            calls["n"] += 1
+            if calls["n"] == n:
+                raise error
+            return real(self, *args, **kwargs)
+
+        monkeypatch.setattr(cls, name, broken)
+        return calls
+
+    return arm

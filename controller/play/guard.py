@@ -16,7 +16,7 @@ class LimitGuard:
 
     def __init__(self, bus: Bus, mapping: TendonMapping) -> None:
         self.bus = bus
-        self.limits = {sid: (mapping.min_ticks[i], mapping.max_ticks[i]) for i, sid in enumerate(mapping.ids)}
+        self.limits = mapping.limits()
 
     def write_goals(self, goals: Mapping[int, int]) -> None:
         self.check(goals)

@@ -12,14 +12,26 @@ never through a link, an existing file only with ``force``; a killed run leaves 
 """
 from __future__ import annotations
 
+import csv
 import io
 import os
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from controller.formats.safe_write import create_exclusive
 from controller.names import CHANNELS
 
 ThetaToU = Callable[[Sequence[float]], Sequence[float]]
+
+
+def goals_outside_limits(path: str | os.PathLike[str], limits: dict[int, tuple[int, int]]) -> int:
+    """How many goals in a ``--record`` CSV lie outside their servo's ``(min, max)`` ticks (0 in every
+    run handctl makes: the check of a recording against the calibration)."""
+    with Path(path).open(newline="") as fh:
+        rows = csv.reader(fh)
+        header = next(rows)
+        cols = [(header.index(f"servo{sid}.goal"), lo, hi) for sid, (lo, hi) in limits.items()]
+        return sum(1 for row in rows for col, lo, hi in cols if not lo <= int(row[col]) <= hi)
 
 
 def record_header(servo_ids: Sequence[int], channels: Sequence[str] = CHANNELS) -> list[str]:

@@ -449,6 +449,10 @@ class TendonMapping:
             out.append(t)
         return out, moved
 
+    def limits(self) -> dict[int, tuple[int, int]]:
+        """Each servo's calibrated (min, max) goal ticks, by servo id."""
+        return {sid: (self.min_ticks[i], self.max_ticks[i]) for i, sid in enumerate(self.ids)}
+
     def within_limits(self, servo_id: int, ticks: int) -> bool:
         i = self._index[servo_id]
         return self.min_ticks[i] <= ticks <= self.max_ticks[i]

@@ -71,12 +71,12 @@ def test_play_rides_through_a_lossy_line(tmp_path):
     """Issue 12's lossy line (1 % of the replies dropped, 0.5 % corrupted, from the first byte) for
     about 10 s of play at 300 Hz: no stop, losses counted and retried, every goal within limits.
     (How many deadlines it meets is benchmarks/bench_lossy.py's business, not a test's.)"""
-    import csv
     import json
     from pathlib import Path
 
     from controller.cli import main
     from controller.play.config import load_play_setup
+    from controller.play.recorder import goals_outside_limits
 
     root = Path(__file__).resolve().parents[2]
     stats, record = tmp_path / "stats.json", tmp_path / "record.csv"
@@ -85,35 +85,24 @@ def test_play_rides_through_a_lossy_line(tmp_path):
     s = json.loads(stats.read_text())
     assert code == 0 and s["stop_reason"] == "finished", s
     assert s["lost_replies"] > 0 and s["retried_reads"] > 0 and s["bus_retries"] >= s["retried_reads"]
-    mapping = load_play_setup(None).mapping
-    with record.open(newline="") as fh:
-        rows = csv.reader(fh)
-        header = next(rows)
-        cols = [(header.index(f"servo{sid}.goal"), mapping.min_ticks[i], mapping.max_ticks[i])
-                for i, sid in enumerate(mapping.ids)]
-        for row in rows:
-            assert all(lo <= int(row[c]) <= hi for c, lo, hi in cols)
+    assert goals_outside_limits(record, load_play_setup(None).mapping.limits()) == 0
 
 
-def test_feetech_skips_a_garbled_reply_and_takes_the_rest(emulator):
-    emu = emulator("feetech", ids=IDS)
-    with _bus("feetech", emu) as bus:
+@pytest.mark.parametrize("protocol, fault, lost", [
+    # a garbled Feetech reply is skipped and the replies after it are taken
+    ("feetech", "crc:id=4,count=1", {4}),
+    # 7 bytes before servo 5's part shift it and all after it; each is found again and checked from
+    # the last sound part's CRC bytes (the garbage is no part of the packet's CRC), the last one too
+    # (its tail, past the packet's length, is read until the line is quiet)
+    ("dynamixel", "garbage:id=5,count=1,bytes=7", set()),
+], ids=["feetech-garbled-reply", "dynamixel-garbage-before-a-part"])
+def test_a_damaged_sync_read_keeps_every_reply_it_can_check(emulator, protocol, fault, lost):
+    emu = emulator(protocol, ids=IDS)
+    with _bus(protocol, emu) as bus:
         clean = bus.read_states(IDS, FIELDS)
-        emu.inject("crc:id=4,count=1")
+        emu.inject(fault)
         with pytest.raises(BusError) as info:
             bus.read_states(IDS, FIELDS)
-        assert info.value.servo_id == 4 and info.value.kind == "corrupt"
-        assert info.value.partial == {i: clean[i] for i in IDS if i != 4}
-
-
-def test_fast_sync_read_finds_the_parts_behind_garbage_on_the_line(emulator):
-    emu = emulator("dynamixel", ids=IDS)
-    with _bus("dynamixel", emu) as bus:
-        clean = bus.read_states(IDS, FIELDS)
-        emu.inject("garbage:id=5,count=1,bytes=7")
-        with pytest.raises(BusError) as info:
-            bus.read_states(IDS, FIELDS)
-        # 7 bytes before servo 5's part shift it and all after it; each is found again and checked
-        # from the last sound part's CRC bytes (the garbage is no part of the packet's CRC), the
-        # last one too (its tail, past the packet's length, is read until the line is quiet)
-        assert info.value.partial == clean
+        if lost:
+            assert info.value.servo_id == min(lost) and info.value.kind == "corrupt"
+        assert info.value.partial == {i: clean[i] for i in IDS if i not in lost}

@@ -17,24 +17,26 @@ import scservo_sdk as scs
 SCHEDULING_MARGIN_MS = 250.0
 
 
-class _DxlPort(dxl.PortHandler):  # the SDK's method names below
-    def setPacketTimeout(self, packet_length: int) -> None:
-        super().setPacketTimeout(packet_length)
+class _WithMargin:
+    """A vendor SDK's PortHandler whose packet timeouts get the scheduling margin (mixed in first)."""
+
+    packet_timeout: float
+
+    def setPacketTimeout(self, packet_length: int) -> None:  # the SDK's method names
+        super().setPacketTimeout(packet_length)  # type: ignore[misc]
         self.packet_timeout += SCHEDULING_MARGIN_MS
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
-        super().setPacketTimeoutMillis(msec)
+        super().setPacketTimeoutMillis(msec)  # type: ignore[misc]
         self.packet_timeout += SCHEDULING_MARGIN_MS
 
 
-class _FeePort(scs.PortHandler):
-    def setPacketTimeout(self, packet_length: int) -> None:
-        super().setPacketTimeout(packet_length)
-        self.packet_timeout += SCHEDULING_MARGIN_MS
+class _DxlPort(_WithMargin, dxl.PortHandler):
+    pass
 
-    def setPacketTimeoutMillis(self, msec: float) -> None:
-        super().setPacketTimeoutMillis(msec)
-        self.packet_timeout += SCHEDULING_MARGIN_MS
+
+class _FeePort(_WithMargin, scs.PortHandler):
+    pass
 
 
 @contextmanager

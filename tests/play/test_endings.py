@@ -413,47 +413,39 @@ def _one_vanished_line(err: str) -> None:
     assert "torque off" in lines[0]          # says what it could not do, and the fix
 
 
-def test_play_port_vanishing_exits_3_in_one_line(tmp_path):
-    stats = tmp_path / "stats.json"
+def _vanish_while(start: Callable[[str], subprocess.Popen], what: str,
+                  ready: Callable[[Emulator], Callable[[], bool]]) -> str:
+    """Start a command on an emulated hand, unplug the emulator once ``ready``; the command must end
+    with exit 3 and one line. Returns its stderr."""
     emu = Emulator(protocol="dynamixel", hand=HAND).start()
     try:
-        proc = play(emu.port, HAND, stats, "--loop", "0")
-        wait_for("the motion", proc, moving(emu))
+        proc = start(emu.port)
+        wait_for(what, proc, ready(emu))
     finally:
         emu.stop()
     returncode, err = finish(proc)
     assert returncode == 3, err
     _one_vanished_line(err)
+    return err
+
+
+def test_play_port_vanishing_exits_3_in_one_line(tmp_path):
+    stats = tmp_path / "stats.json"
+    _vanish_while(lambda port: play(port, HAND, stats, "--loop", "0"), "the motion", moving)
     assert json.loads(stats.read_text())["stop_reason"] == "vanished"
 
 
 def test_session_port_vanishing_exits_3_and_logs_it(tmp_path):
     script, profile, logs = session_files(tmp_path)
-    emu = Emulator(protocol="dynamixel", hand=HAND).start()
-    try:
-        proc = cli("session", str(script), "--profile", str(profile), "--port", emu.port, "--log", str(logs),
-                   "--no-keys")
-        wait_for("a rep", proc, rep_started(logs, emu))
-    finally:
-        emu.stop()
-    returncode, err = finish(proc)
-    assert returncode == 3, err
-    _one_vanished_line(err)
+    _vanish_while(lambda port: cli("session", str(script), "--profile", str(profile), "--port", port, "--log",
+                                   str(logs), "--no-keys"), "a rep", lambda emu: rep_started(logs, emu))
     (log_path,) = logs.glob("*.jsonl")
     assert read_log(log_path).end["reason"] == "vanished"
 
 
 def test_calibrate_port_vanishing_exits_3_in_one_line(tmp_path):
     out = tmp_path / "cal.yaml"
-    emu = Emulator(protocol="dynamixel", hand=HAND).start()
-    try:
-        proc = calibrate(emu.port, out, "--speed", "100")
-        wait_for("the reel-in", proc, reeling_in(emu))
-    finally:
-        emu.stop()
-    returncode, err = finish(proc)
-    assert returncode == 3, err
-    _one_vanished_line(err)
+    err = _vanish_while(lambda port: calibrate(port, out, "--speed", "100"), "the reel-in", reeling_in)
     assert "nothing written" in err and not out.exists()
 
 
@@ -485,20 +477,11 @@ def test_feetech_play_hang_up_ramps_to_rest_and_leaves_servos_limp(tmp_path):
 
 
 # -- an unexpected exception (a bug): the hand is made safe and the stats written before the traceback ------
-def test_unexpected_error_ramps_to_rest_then_raises(tmp_path, monkeypatch):
+def test_unexpected_error_ramps_to_rest_then_raises(tmp_path, break_on_call):
     from controller.cli import main
     from controller.play import loop as loop_module
 
-    calls = {"n": 0}
-    real = loop_module.MotionSource.target
-
-    def buggy(self, t, feedback):
-        calls["n"] += 1
-        if calls["n"] == 150:
-            raise RuntimeError("a bug in the source")
-        return real(self, t, feedback)
-
-    monkeypatch.setattr(loop_module.MotionSource, "target", buggy)
+    break_on_call(loop_module.MotionSource, "target", 150, RuntimeError("a bug in the source"))
     stats = tmp_path / "stats.json"
     with Emulator(protocol="dynamixel", hand=HAND) as emu:
         with pytest.raises(RuntimeError, match="a bug in the source"):

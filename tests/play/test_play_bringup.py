@@ -20,30 +20,26 @@ from firmware_sim import Emulator
 ONE = str(GESTURES / "one.yaml")
 
 
-def dxl_read(port: str, sid: int, address: int, size: int) -> int:
-    handler = dxl.PortHandler(port)
+def sdk_read(sdk, protocol, port: str, sid: int, address: int, size: int) -> int:
+    """One register read with a vendor SDK (``dxl`` with 2.0, ``scs`` with 0), as another program would."""
+    handler = sdk.PortHandler(port)
     assert handler.openPort() and handler.setBaudRate(1_000_000)
     try:
-        packets = dxl.PacketHandler(2.0)
+        packets = sdk.PacketHandler(protocol)
         read = packets.read1ByteTxRx if size == 1 else packets.read2ByteTxRx
         value, result, _ = read(handler, sid, address)
-        assert result == dxl.COMM_SUCCESS, packets.getTxRxResult(result)
+        assert result == sdk.COMM_SUCCESS, packets.getTxRxResult(result)
         return value
     finally:
         handler.closePort()
+
+
+def dxl_read(port: str, sid: int, address: int, size: int) -> int:
+    return sdk_read(dxl, 2.0, port, sid, address, size)
 
 
 def sts_read(port: str, sid: int, address: int, size: int) -> int:
-    handler = scs.PortHandler(port)
-    assert handler.openPort() and handler.setBaudRate(1_000_000)
-    try:
-        packets = scs.PacketHandler(0)
-        read = packets.read1ByteTxRx if size == 1 else packets.read2ByteTxRx
-        value, result, _ = read(handler, sid, address)
-        assert result == scs.COMM_SUCCESS, packets.getTxRxResult(result)
-        return value
-    finally:
-        handler.closePort()
+    return sdk_read(scs, 0, port, sid, address, size)
 
 
 def hand_with(tmp_path: Path, base: Path = HAND, bus_extra: str = "", calibration: Path | None = None) -> Path:

@@ -12,7 +12,7 @@ from play_fakes import FakeBus, FakeHand, ListSource, shipped_mapping
 from controller.errors import BusFault
 from controller.names import CHANNEL_INDEX
 from controller.play.loop import Feedback, LimitGuard, LimitViolation, LoopConfig, RealtimeLoop, Scheduler, VirtualClock
-from controller.play.recorder import Recorder, record_header
+from controller.play.recorder import Recorder, goals_outside_limits, record_header
 from controller.play.safety import SafetyConfig, SafetyPolicy
 
 MCP = CHANNEL_INDEX["index.mcp"]
@@ -537,6 +537,13 @@ def test_recorder_writes_render_columns_goals_and_presents(tmp_path):
     deg = rows[0].index("index.mcp.deg")
     at_half = next(r for r in rows[1:] if abs(float(r[0]) - 0.5) < 1e-9)
     assert float(at_half[deg]) == pytest.approx(30.0)
+    limits = m.limits()
+    assert goals_outside_limits(path, limits) == 0
+    sid = m.ids[3]
+    col = rows[0].index(f"servo{sid}.goal")
+    lowest = min(int(r[col]) for r in rows[1:])
+    low_goals = sum(1 for r in rows[1:] if int(r[col]) == lowest)
+    assert goals_outside_limits(path, {**limits, sid: (lowest + 1, limits[sid][1])}) == low_goals > 0
 
 
 class _Tty:

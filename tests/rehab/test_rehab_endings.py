@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 
-def test_an_unexpected_error_mid_session_is_logged_as_error(tmp_path, monkeypatch):
+def test_an_unexpected_error_mid_session_is_logged_as_error(tmp_path, break_on_call):
     """A bug in the session source: the loop ramps to rest, the log's session_end says "error", then
     the exception propagates (the traceback of a bug)."""
     from controller.rehab import executor
@@ -14,16 +14,7 @@ def test_an_unexpected_error_mid_session_is_logged_as_error(tmp_path, monkeypatc
     script, profile = tmp_path / "s.yaml", tmp_path / "p.yaml"
     script.write_text("name: s\nspeed: 300\nhold: 0.1\nblocks:\n  - {name: fist, exercise: cycle, to: full_fist, reps: 3}\n")
     profile.write_text('patient: t\nrom: {"*": [0, 80]}\nmax_speed: 300\n')
-    real = executor.SessionSource.target
-    calls = {"n": 0}
-
-    def buggy(self, t, feedback):
-        calls["n"] += 1
-        if calls["n"] == 80:
-            raise ZeroDivisionError("a bug")
-        return real(self, t, feedback)
-
-    monkeypatch.setattr(executor.SessionSource, "target", buggy)
+    break_on_call(executor.SessionSource, "target", 80, ZeroDivisionError("a bug"))
     logs = tmp_path / "logs"
     with pytest.raises(ZeroDivisionError):
         run_session(SessionOptions(script=str(script), profile=str(profile), log_dir=str(logs), keys=False))
