@@ -18,10 +18,15 @@ Faults: `spasm` adds stiffness × gain inside a joint range; `snap` cuts a tendo
 A 1:1 servo (`transmission: linear`, ORCA style) is simulated as a tendon on its joint alone with
 the arm that makes the joint turn ``1 / ratio`` degrees per motor radian: arm = spool radius ·
 ratio (motor rad per joint rad), the spool `spool_radius_mm` (default 8 mm); ``inverted`` turns the
-direction round. The ratio comes from the calibration (``ratio_rad_per_deg``, else its ticks over the
-joint's range). A coupled servo (one servo, joints with a fixed distribution d_j) is one tendon over
-its joints with arms spool · ratio · d_j / Σ d_j², so that joints following the distribution put the
-first one where the servo points; how the joints share it then is up to the springs (an
+direction round. The ratio is the servo's ``travel_deg`` (motor degrees between the joint's stops,
+ORCA's joint_motor_travel_v21) over the joint's range, else the calibration's (``ratio_rad_per_deg``,
+else its ticks over the range); the joint sits at 0° with the servo at the calibration's zero_ticks.
+Its link pulls both ways (an antagonistic tendon pair, stiffness ``linear_stiffness_n_per_mm``), so
+the motor stalls, its current rising, at either hard stop: at ``zero + ratio·θ_stop`` (the joint's
+mechanical stops; ``handctl calibrate`` finds them).
+A coupled servo (one servo, joints with a fixed distribution d_j) is one tendon over its joints
+with arms spool · ratio · d_j / Σ d_j², so that joints following the distribution put the first one
+where the servo points; how the joints share it then is up to the springs (an
 approximation of the mechanism). Tendons may cross an abduction joint with a signed arm (a flexor
 pair). Passive joints carry no tendon and are not simulated.
 """
@@ -43,6 +48,7 @@ DEFAULTS = {
     "tendon_stiffness_n_per_mm": 30.0,   # estimate: braided line plus its sheath
     "tendon_preload_n": 5.0,             # estimate: tension of every tendon at the open hand
     "spring_gain": 0.5,                  # estimate: spring torque rises 50% over the flexion range
+    "linear_stiffness_n_per_mm": 1000.0,  # estimate: a 1:1 joint's antagonistic, pretensioned tendon pair
 }
 
 
@@ -79,8 +85,10 @@ class Tendon:
     max_ticks: float | None = None
     excursion: float = 0.0             # mm reeled in
     stretch: float = 0.0               # mm
-    tension: float = 0.0               # N
+    tension: float = 0.0               # N (negative: a two-way link pushed toward extension)
     snapped: bool = False
+    two_way: bool = False              # a 1:1 servo: the link pulls both ways (stalls at both stops)
+    stiffness: float | None = None     # N/mm; None: the hand's tendon stiffness
 
 
 @dataclass
@@ -132,6 +140,9 @@ class TendonHand:
         self.K = params["tendon_stiffness_n_per_mm"]
         self.T0 = params["tendon_preload_n"]
         self.gain = params["spring_gain"]
+        for t in tendons:
+            if t.two_way and t.stiffness is None:
+                t.stiffness = params["linear_stiffness_n_per_mm"]
         self.geometry: dict[str, FingerGeometry] = {}
         self.bus: SimBus | None = None
         self._last_key: tuple | None = None
@@ -232,6 +243,7 @@ class TendonHand:
         cannot make the shaft overshoot into slack. False if not converged (the next step goes on)."""
         hi: dict[int, tuple[float, float]] = {}     # (excursion, tension) over the limit
         lo: dict[int, tuple[float, float]] = {}     # (excursion, tension) under it, after giving way
+        signs: dict[int, float] = {}                # which way each link loads its shaft (two-way links)
         for _ in range(40):
             exc = []
             for t in g.tendons:
@@ -246,14 +258,19 @@ class TendonHand:
                     continue
                 sid = t.servo_id
                 limit = s.torque_limit_nm() * 1000.0 / t.pulley_mm       # N the shaft can hold
-                e, tension = t.excursion, t.tension
+                sign = -1.0 if t.tension < 0.0 else 1.0   # in the loaded direction tension rises with e
+                if signs.setdefault(sid, sign) != sign:
+                    signs[sid] = sign
+                    hi.pop(sid, None)
+                    lo.pop(sid, None)
+                e, tension = sign * t.excursion, sign * t.tension
                 if tension > limit * (1.0 + 1e-4) + 1e-9:
                     prev = hi.get(sid)
                     hi[sid] = (e, tension)
                     if sid in lo:
                         target = self._falsi(lo[sid], hi[sid], limit)
                     else:
-                        k = self.K
+                        k = self._stiffness(t)
                         if prev is not None and prev[0] > e and prev[1] > tension:
                             k = (prev[1] - tension) / (prev[0] - e)          # secant: the hand's stiffness
                         target = e - (tension - limit) / k
@@ -264,12 +281,15 @@ class TendonHand:
                     continue
                 if abs(e - target) < 1e-9:
                     continue
-                s.q -= (e - target) * t.direction * s.ticks_per_rad / t.pulley_mm
+                s.q -= sign * (e - target) * t.direction * s.ticks_per_rad / t.pulley_mm
                 s.limited = True
                 done = False
             if done:
                 return True
         return False
+
+    def _stiffness(self, t: Tendon) -> float:
+        return self.K if t.stiffness is None else t.stiffness
 
     @staticmethod
     def _falsi(lo: tuple[float, float], hi: tuple[float, float], limit: float) -> float:
@@ -283,8 +303,9 @@ class TendonHand:
     def _equilibrium(self, g: Group, exc: list[float], spasms: dict[str, list]) -> None:
         joints = g.joints
         n = len(joints)
-        K = self.K
-        pre = self.T0 / K
+        stiff = [self._stiffness(t) for t in g.tendons]
+        pres = [self.T0 / k for k in stiff]
+        two_way = [t.two_way for t in g.tendons]
         arms = g.arms
         live = [i for i, t in enumerate(g.tendons) if not t.snapped]
         theta = [j.theta for j in joints]
@@ -309,8 +330,9 @@ class TendonHand:
                             hess[a][a] += extra
             for i in live:
                 r = arms[i]
-                d = exc[i] + pre - sum(r[a] * th[a] for a in range(n))
-                if d > 0.0:
+                K = stiff[i]
+                d = exc[i] + pres[i] - sum(r[a] * th[a] for a in range(n))
+                if d > 0.0 or two_way[i]:
                     e += 0.5 * K * d * d
                     for a in range(n):
                         if r[a]:
@@ -348,8 +370,9 @@ class TendonHand:
             j.theta = theta[a]
         for i, t in enumerate(g.tendons):
             r = arms[i]
-            t.stretch = exc[i] + pre - sum(r[a] * theta[a] for a in range(n))
-            t.tension = 0.0 if t.snapped else K * max(t.stretch, 0.0)
+            t.stretch = exc[i] + pres[i] - sum(r[a] * theta[a] for a in range(n))
+            stretch = t.stretch if t.two_way else max(t.stretch, 0.0)
+            t.tension = 0.0 if t.snapped else stiff[i] * stretch
 
     def _publish_loads(self, by_id: dict[int, Servo]) -> None:
         for t in self.tendons:
@@ -465,7 +488,7 @@ def load_hand_sim(path: str | Path) -> TendonHand:
         for key in DEFAULTS:
             if key in sim:
                 params[key] = _num(sim, key, source, "sim")
-                if params[key] < 0 or (key == "tendon_stiffness_n_per_mm" and params[key] <= 0):
+                if params[key] < 0 or (key.endswith("stiffness_n_per_mm") and params[key] <= 0):
                     raise SimConfigError(f"sim: {key} must be positive", source, line_of(sim, key))
     hand = TendonHand(source, joints, tendons, protocol, line_of(bus, "protocol"), params)
     hand.geometry = geometry
@@ -524,8 +547,11 @@ def _linear_tendon(entry: Any, defaults: Any, sid: int, joints: dict[str, Joint]
         raise SimConfigError(f"servo {sid}: a linear servo needs its calibration (ratio and limits) to be "
                              f"simulated", source, line)
     j = joints[channel]
+    travel = entry.get("travel_deg")
     ratio_deg = cal.get("ratio_rad_per_deg")
-    if ratio_deg is None:
+    if isinstance(travel, (int, float)) and not isinstance(travel, bool) and travel > 0 and len(dist) == 1:
+        ratio_deg = travel * DEG / ((j.hi - j.lo) / DEG)   # the hand's own travel, whatever the calibration says
+    elif ratio_deg is None:
         span_ticks = cal["max_ticks"] - cal["min_ticks"]
         tpr = _num(entry, "ticks_per_rev", source, f"servo {sid}",
                    _num(defaults, "ticks_per_rev", source, "servos.defaults", 4096.0))
@@ -537,7 +563,8 @@ def _linear_tendon(entry: Any, defaults: Any, sid: int, joints: dict[str, Joint]
     model = entry.get("model", defaults.get("model"))
     routing = {j: spool * ratio * (w / first) / norm for j, w in dist.items()}
     return Tendon(sid, channel, routing, spool, direction, float(cal["zero_ticks"]),
-                  str(model) if model else None, line or 0, cal.get("min_ticks"), cal.get("max_ticks"))
+                  str(model) if model else None, line or 0, cal.get("min_ticks"), cal.get("max_ticks"),
+                  two_way=len(dist) == 1)
 
 
 def _fraction(value: Any) -> float | None:

@@ -78,6 +78,7 @@ class ServoOutcome:
     message: str
     calibration: ServoCalibration | None = None
     measured: dict[str, float] = field(default_factory=dict)
+    bus_fault: bool = False      # failed on the bus, not on the hand
 
 
 def limits_from_stop(direction: int, stop_ticks: int, reel_min: float, reel_max: float,
@@ -100,19 +101,16 @@ class _Travel:
         self.flex = dict(zip(mapping.ids, at_max, strict=False))
 
 
-class AutoCalibrator:
-    """Drives each servo to its flexion stop under a force limit (see the module docstring)."""
+class BusSession:
+    """What every automatic calibrator shares: paced pauses that take stop signals, the switch into a
+    force-limited mode, and putting every servo back (limp, position mode, full force, read back)."""
 
-    def __init__(self, bus: Bus, mapping: TendonMapping, theta_min_deg: Sequence[float],
-                 theta_max_deg: Sequence[float], reporter: CalibrationReporter,
-                 options: AutoOptions | None = None, sleep: Callable[[float], None] = time.sleep,
-                 clock: Callable[[], float] = time.monotonic,
+    def __init__(self, bus: Bus, mapping: TendonMapping, reporter: CalibrationReporter,
+                 sleep: Callable[[float], None] = time.sleep,
                  check_stop: Callable[[], None] | None = None) -> None:
         self.bus = bus
         self.mapping = mapping
-        self.travel = _Travel(mapping, theta_min_deg, theta_max_deg)
         self.reporter = reporter
-        self.options = options or AutoOptions()
         check = check_stop or (lambda: None)
 
         def paced(seconds: float) -> None:   # every pause is a place to stop (never mid-write)
@@ -121,9 +119,99 @@ class AutoCalibrator:
             check()
 
         self.sleep = paced
-        self.clock = clock
         self.restored = False                # every servo read back limp and in position mode
         self.restore_problem: str | None = None
+
+    def _full_force(self, ids: Sequence[int]) -> None:
+        """The force limit play expects, after the calibration."""
+        self.bus.set_torque_limit({sid: 1.0 for sid in ids})
+
+    # -- setup and teardown --------------------------------------------------------------------------
+    def _force_mode(self, ids: Sequence[int], mode: Any) -> bool:
+        """Current-based position where the servos have it; else position mode with a torque limit."""
+        try:
+            self.bus.set_operating_mode(ids, mode)
+            return True
+        except Unsupported as err:
+            self.reporter.event(CalEvent("note", f"no current-based position mode ({err}); using position mode "
+                                                  f"with a torque limit"))
+            return False
+
+    def _restore(self, ids: Sequence[int], mode_set: bool, position_mode: Any) -> None:
+        """Every servo limp, back in position mode with its full force limit, then read back."""
+        everyone = list(self.mapping.ids)
+        try:
+            self.bus.set_torque(everyone, False)
+            if mode_set:
+                self.bus.set_operating_mode(ids, position_mode)
+            self._full_force(ids)
+            self.restore_problem = self._check_restored(everyone, ids if mode_set else [], position_mode)
+        except PortVanished:
+            self.restore_problem = "could not restore position mode / full torque: the port vanished"
+            self.restored = False
+            return      # the caller says it, once
+        except BusError as err:
+            self.restore_problem = f"could not restore position mode / full torque: {err}"
+            self._restore_each(ids if mode_set else [], position_mode)
+        self.restored = self.restore_problem is None
+        if self.restore_problem is not None:
+            self.reporter.event(CalEvent("problem", self.restore_problem))
+
+    def _restore_each(self, ids: Sequence[int], position_mode: Any) -> None:
+        """After a failed restore: each servo on its own, so one off the bus does not keep the others
+        torqued or in current-based mode."""
+        for sid in self.mapping.ids:
+            try:
+                self.bus.set_torque([sid], False)
+                if sid in ids:
+                    self.bus.set_operating_mode([sid], position_mode)
+                    self._full_force([sid])
+            except PortVanished:
+                return
+            except BusError:
+                continue   # this servo is not answering: the next one
+
+    def _check_restored(self, everyone: list[int], ids: Sequence[int], position_mode: Any) -> str | None:
+        """None if every servo reads back limp and every switched one in position mode."""
+        torqued = [sid for sid, on in self.bus.torque_enabled(everyone).items() if on]
+        if torqued:
+            return f"servo {', '.join(map(str, torqued))} still torqued after the calibration"
+        read = getattr(self.bus, "read_register", None)
+        models = getattr(self.bus, "models", None)
+        if read is None or not isinstance(models, dict):
+            return None
+        from controller.bus.tables import Reg
+
+        wrong = []
+        for sid in ids:
+            code = models[sid].table.operating_modes.get(position_mode)
+            if code is not None and read(sid, Reg.OPERATING_MODE) != code:
+                wrong.append(sid)
+        if wrong:
+            return f"servo {', '.join(map(str, wrong))} not back in position mode after the calibration"
+        return None
+
+    def _limp(self, sid: int) -> None:
+        try:
+            self.bus.set_torque([sid], False)
+        except PortVanished:
+            return          # the vanished port is reported once, by the caller
+        except BusError as err:
+            self.reporter.event(CalEvent("note", f"servo {sid}: torque off failed: {err}", sid))
+
+
+class AutoCalibrator(BusSession):
+    """Drives each servo to its flexion stop under a force limit (see the module docstring)."""
+
+    def __init__(self, bus: Bus, mapping: TendonMapping, theta_min_deg: Sequence[float],
+                 theta_max_deg: Sequence[float], reporter: CalibrationReporter,
+                 options: AutoOptions | None = None, sleep: Callable[[float], None] = time.sleep,
+                 clock: Callable[[], float] = time.monotonic,
+                 check_stop: Callable[[], None] | None = None) -> None:
+        super().__init__(bus, mapping, reporter, sleep, check_stop)
+        self.travel = _Travel(mapping, theta_min_deg, theta_max_deg)
+        self.options = options or AutoOptions()
+        self.clock = clock
 
     def run(self, ids: Sequence[int] | None = None) -> list[ServoOutcome]:
         from controller.bus.tables import OperatingMode
@@ -156,63 +244,6 @@ class AutoCalibrator:
             with critical():   # a second signal cannot cut the restore short
                 self._restore(ids, mode_set, OperatingMode.POSITION)
         return outcomes
-
-    # -- setup and teardown --------------------------------------------------------------------------
-    def _force_mode(self, ids: Sequence[int], mode: Any) -> bool:
-        """Current-based position where the servos have it; else position mode with a torque limit."""
-        try:
-            self.bus.set_operating_mode(ids, mode)
-            return True
-        except Unsupported as err:
-            self.reporter.event(CalEvent("note", f"no current-based position mode ({err}); using position mode "
-                                                  f"with a torque limit"))
-            return False
-
-    def _restore(self, ids: Sequence[int], mode_set: bool, position_mode: Any) -> None:
-        """Every servo limp, back in position mode with its full force limit, then read back."""
-        everyone = list(self.mapping.ids)
-        try:
-            self.bus.set_torque(everyone, False)
-            if mode_set:
-                self.bus.set_operating_mode(ids, position_mode)
-            self.bus.set_torque_limit({sid: 1.0 for sid in ids})
-            self.restore_problem = self._check_restored(everyone, ids if mode_set else [], position_mode)
-        except BusError as err:
-            self.restore_problem = f"could not restore position mode / full torque: {err}"
-            if isinstance(err, PortVanished):
-                self.restored = False
-                return      # the caller says it, once
-        self.restored = self.restore_problem is None
-        if self.restore_problem is not None:
-            self.reporter.event(CalEvent("problem", self.restore_problem))
-
-    def _check_restored(self, everyone: list[int], ids: Sequence[int], position_mode: Any) -> str | None:
-        """None if every servo reads back limp and every switched one in position mode."""
-        torqued = [sid for sid, on in self.bus.torque_enabled(everyone).items() if on]
-        if torqued:
-            return f"servo {', '.join(map(str, torqued))} still torqued after the calibration"
-        read = getattr(self.bus, "read_register", None)
-        models = getattr(self.bus, "models", None)
-        if read is None or not isinstance(models, dict):
-            return None
-        from controller.bus.tables import Reg
-
-        wrong = []
-        for sid in ids:
-            code = models[sid].table.operating_modes.get(position_mode)
-            if code is not None and read(sid, Reg.OPERATING_MODE) != code:
-                wrong.append(sid)
-        if wrong:
-            return f"servo {', '.join(map(str, wrong))} not back in position mode after the calibration"
-        return None
-
-    def _limp(self, sid: int) -> None:
-        try:
-            self.bus.set_torque([sid], False)
-        except PortVanished:
-            return          # the vanished port is reported once, by the caller
-        except BusError as err:
-            self.reporter.event(CalEvent("note", f"servo {sid}: torque off failed: {err}", sid))
 
     # -- one servo ---------------------------------------------------------------------------------------
     def _one(self, spec: ServoSpec) -> ServoOutcome:

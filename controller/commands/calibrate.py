@@ -42,11 +42,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--speed", type=float, default=300.0,
                    help=f"reel-in speed in ticks/s (default 300; {SPEED_MIN:g} to {SPEED_MAX:g})")
     p.add_argument("--force", help="tendon tension limits to try in turn, N (default 8,12,18,26,36)")
+    p.add_argument("--current", type=float, default=300.0, metavar="MA",
+                   help="1:1 (linear) servos: the goal current that pushes them onto their hard stops, mA "
+                        f"(default 300, ORCA's; {CURRENT_MIN:g} to {CURRENT_MAX:g})")
     p.add_argument("--yes", action="store_true", help="do not ask before moving the servos")
     p.set_defaults(func=run)
 
 
 SPEED_MIN, SPEED_MAX = 10.0, 5000.0   # reel-in ticks/s: slower than 10 takes hours with torque on
+CURRENT_MIN, CURRENT_MAX = 20.0, 2000.0   # mA: below 20 nothing moves, above 2 A no X-series servo goes
 
 
 def _ids_text(text: str) -> str:
@@ -80,10 +84,10 @@ def _parse_force(text: str) -> tuple[float, ...]:
 class TerminalReporter:
     """Progress on one rewritten line (TTY), everything else as lines; prompts read stdin."""
 
-    def __init__(self, stream: TextIO = sys.stderr, stdin: TextIO = sys.stdin) -> None:
-        self.stream = stream
-        self.stdin = stdin
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+    def __init__(self, stream: TextIO | None = None, stdin: TextIO | None = None) -> None:
+        self.stream = stream or sys.stderr     # looked up now: the streams may have been replaced since import
+        self.stdin = stdin or sys.stdin
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._inline = False
 
     def event(self, event: Any) -> None:
@@ -132,9 +136,11 @@ def _stopped_line(ending: Any, bus: Any, calibrator: Any) -> str:
 
 
 def _calibrate(args: argparse.Namespace, endings: Any) -> int:
+    from controller.calibration.linear import LinearCalibrator, LinearOptions
     from controller.calibration.procedure import (
         AutoCalibrator,
         AutoOptions,
+        BusSession,
         CalEvent,
         ManualCalibrator,
         merged_calibration,
@@ -154,13 +160,11 @@ def _calibrate(args: argparse.Namespace, endings: Any) -> int:
     options.return_speed_ticks_s = max(options.return_speed_ticks_s, 2 * args.speed)
     if args.force:
         options.force_levels_n = _parse_force(args.force)
+    if not CURRENT_MIN <= args.current <= CURRENT_MAX:
+        raise UserError(f"--current must be within {CURRENT_MIN:g}..{CURRENT_MAX:g} mA, got {args.current:g}")
     setup = load_play_setup(args.hand)
     ids = parse_ids(args.ids, setup.mapping.ids) if args.ids else list(setup.mapping.ids)
-    for spec in setup.mapping.specs:
-        if spec.id in ids and spec.transmission.value != "tendon":
-            raise UserError(f"servo {spec.id} ({spec.channel}) is a {spec.transmission.value} servo: handctl "
-                            f"calibrate finds tendon servos' stops only; for an ORCA hand import its own "
-                            f"calibration.yaml (handctl import orca), or give --ids of the tendon servos")
+    linear = _linear_selection(setup, ids, args.manual)
     out_path = args.out or str(setup.calibration_file)
     check_destination(out_path, Overwrite.REPLACE, flag="--out")   # a link there: refused before anything moves
     for note in setup.notes + [f"removed {t}, left by an interrupted write of {out_path}"
@@ -172,20 +176,28 @@ def _calibrate(args: argparse.Namespace, endings: Any) -> int:
         reporter.event(CalEvent("info", f"calibrating {len(ids)} servo(s) of {hand.name} on {what}, "
                              f"{'manual' if args.manual else 'automatic'}"))
         if not args.manual and not args.yes:
-            reporter.prompt("The servos will move, one at a time, up to their flexion stops. Keep the hand free "
+            what_moves = ("group by group, to their flex and extend stops" if linear is not None
+                          else "one at a time, up to their flexion stops")
+            reporter.prompt(f"The servos will move, {what_moves}. Keep the hand free "
                             "and clear. Press Enter to start (Ctrl-C to cancel).")
         lo, hi = list(hand.theta_min_deg), list(hand.theta_max_deg)
-        calibrator = None
+        calibrator: BusSession | None = None
         try:
             if args.manual:     # waits on the user: a stop signal unwinds it at once (torque is off)
                 outcomes = ManualCalibrator(bus, setup.mapping, lo, hi, reporter).run(ids)
+            elif linear is not None:   # ORCA's routine; the same endings as below
+                linear_cal = LinearCalibrator(bus, setup.mapping, reporter, check_stop=endings.check)
+                calibrator = linear_cal
+                endings.settle()
+                outcomes = linear_cal.run_groups(linear, LinearOptions(current_ma=args.current))
+                endings.check()
             else:
                 # a stop signal is taken at the calibrator's next pause; its finally puts every servo
                 # back (limp, position mode, full force) with the signals blocked, then reads them back
-                calibrator = AutoCalibrator(bus, setup.mapping, lo, hi, reporter, options,
-                                            check_stop=endings.check)
+                auto = AutoCalibrator(bus, setup.mapping, lo, hi, reporter, options, check_stop=endings.check)
+                calibrator = auto
                 endings.settle()
-                outcomes = calibrator.run(ids)
+                outcomes = auto.run(ids)
                 endings.check()   # a signal during the restore: the measurement is not written either
         except Stopped as stop:
             print(f"handctl: {_stopped_line(stop.ending, bus, calibrator)}", file=sys.stderr)
@@ -198,6 +210,10 @@ def _calibrate(args: argparse.Namespace, endings: Any) -> int:
     method = "manual" if args.manual else "auto"
     cal, kept = merged_calibration(setup.calibration, outcomes, method, hand.name)
     failed = [o for o in outcomes if not o.ok]
+    if linear is not None and len(failed) == len(outcomes) and not any(o.bus_fault for o in failed):
+        raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
+    if cal is None and linear is not None and not any(o.bus_fault for o in failed):
+        raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
     if cal is None:
         raise BusFault("calibration incomplete and no old entry to keep, so " + out_path + " is not written: "
                        + "; ".join(o.message for o in failed))
@@ -213,8 +229,31 @@ def _calibrate(args: argparse.Namespace, endings: Any) -> int:
         raise UserError(f"cannot write {out_path}: {err.strerror}") from None
     print(f"handctl: wrote {out_path} ({len(outcomes) - len(failed)} of {len(outcomes)} servo(s) measured)",
           file=sys.stderr)
+    if failed and linear is not None and not any(o.bus_fault for o in failed):   # no stops found: exit 1
+        raise UserError(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
+                        + "; ".join(o.message for o in failed))
     if failed:
         raise BusFault(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
                        + "; ".join(o.message for o in failed))
     return 0
+
+
+def _linear_selection(setup: Any, ids: list[int], manual: bool) -> list[list[Any]] | None:
+    """The calibration groups when the selected servos are 1:1 (ORCA's routine); None for tendon
+    servos (the reel-in routine); a mix, or a coupled servo, is refused."""
+    from controller.calibration.linear import calibration_groups
+
+    kinds = {s.transmission.value for s in setup.mapping.specs if s.id in ids}
+    if "coupled" in kinds:
+        spec = next(s for s in setup.mapping.specs if s.id in ids and s.transmission.value == "coupled")
+        raise UserError(f"servo {spec.id} ({spec.channel}) is a coupled servo: handctl calibrate finds the stops of "
+                        f"tendon and 1:1 servos only; give --ids without it")
+    if kinds != {"linear"}:
+        if "linear" in kinds:
+            raise UserError("the selected servos mix tendon and 1:1 (linear) servos, which calibrate differently; "
+                            "give --ids of one kind")
+        return None
+    if manual:
+        raise UserError("--manual is for tendon servos; 1:1 servos are calibrated on their hard stops")
+    return calibration_groups(setup.hand.raw, setup.hand.source, setup.mapping.specs, ids)
 

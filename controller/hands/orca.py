@@ -25,7 +25,7 @@ from controller.errors import UserError
 from controller.formats import yamlio
 from controller.formats.safe_write import Overwrite, check_destination, write_text
 from controller.hands.emit import dump
-from controller.transmission.calibration_file import Calibration, ServoCalibration, format_calibration
+from controller.transmission.calibration_file import Calibration, ServoCalibration, format_calibration, linear_entry
 
 TICKS_PER_REV = 4096
 POS_SCALE = 2.0 * math.pi / TICKS_PER_REV          # ORCA's DEFAULT_POS_SCALE
@@ -66,6 +66,7 @@ class OrcaModel:
     joints: tuple[OrcaJoint, ...]
     travel_deg: dict[str, float]
     neutral: dict[str, float]
+    sequence: tuple[tuple[str, ...], ...] = ()   # calibration groups (channels), in ORCA's order
 
 
 def read_model(model_dir: str | Path, hardware_version: int | None = None) -> OrcaModel:
@@ -119,7 +120,30 @@ def read_model(model_dir: str | Path, hardware_version: int | None = None) -> Or
     travel = {str(k): float(v) for k, v in dict(data.get("joint_motor_travel_v21") or {}).items()}
     neutral = {str(k): float(v) for k, v in dict(data.get("neutral_position") or {}).items()}
     name = Path(model_dir).resolve().name
-    return OrcaModel(src, name, side, tuple(joints), travel, neutral)
+    sequence = _sequence(data.get("calibration_sequence"), {j.name: j.channel for j in joints}, src)
+    return OrcaModel(src, name, side, tuple(joints), travel, neutral, sequence)
+
+
+def _sequence(steps: Any, channels: dict[str, str], src: str) -> tuple[tuple[str, ...], ...]:
+    """ORCA's ``calibration_sequence`` (steps of ``joints: {joint: flex|extend}``) as groups of channels,
+    each step's joint set once, in the order of first appearance (a group is flexed, then extended)."""
+    if steps is None:
+        return ()
+    if not isinstance(steps, list):
+        raise UserError("calibration_sequence must be a list of steps", src, yamlio.line_of(steps, None))
+    groups: list[tuple[str, ...]] = []
+    for step in steps:
+        joints = step.get("joints") if isinstance(step, dict) else None
+        line = getattr(step, "line", None)
+        if not isinstance(joints, dict) or not joints:
+            raise UserError("calibration_sequence step without joints: {joint: flex|extend}", src, line)
+        unknown = [j for j in joints if j not in channels]
+        if unknown:
+            raise UserError(f"calibration_sequence names {unknown[0]!r}, not a joint of joint_ids", src, line)
+        group = tuple(channels[j] for j in joints)
+        if set(group) not in [set(g) for g in groups]:
+            groups.append(group)
+    return tuple(groups)
 
 
 def read_calibration(model_dir: str | Path) -> dict[int, tuple[float, float, float]] | None:
@@ -145,14 +169,6 @@ def read_calibration(model_dir: str | Path) -> dict[int, tuple[float, float, flo
     return out
 
 
-def _ticks_within(lo_rad: float, hi_rad: float) -> tuple[int, int]:
-    """Whole ticks inside the limits (a limit that is a whole tick, as ORCA reads them, stays itself)."""
-    a, b = lo_rad / POS_SCALE, hi_rad / POS_SCALE
-    lo = round(a) if abs(a - round(a)) < 1e-6 else math.ceil(a)
-    hi = round(b) if abs(b - round(b)) < 1e-6 else math.floor(b)
-    return lo, hi
-
-
 def build(model: OrcaModel, measured: dict[int, tuple[float, float, float]] | None,
           calibration_name: str) -> tuple[dict[str, Any], Calibration, dict[int, str]]:
     """The hand config (plain data), its calibration and a comment per servo."""
@@ -164,6 +180,7 @@ def build(model: OrcaModel, measured: dict[int, tuple[float, float, float]] | No
         fingers.setdefault(finger, {"joints": {}})["joints"][joint] = entry
     servos = [{"id": j.motor, "channel": j.channel, "transmission": "linear", "inverted": j.inverted,
                "model": WRIST_MODEL if j.channel == "wrist.flex" else FINGER_MODEL}
+              | ({"travel_deg": model.travel_deg[j.name]} if j.name in model.travel_deg else {})
               for j in sorted(model.joints, key=lambda j: j.motor)]
     config: dict[str, Any] = {
         "name": f"orca-{model.name}",
@@ -174,6 +191,8 @@ def build(model: OrcaModel, measured: dict[int, tuple[float, float, float]] | No
         "bus": {"protocol": "dynamixel", "baud": 1000000, "rate_hz": 100, "feedback_every": 1},
         "calibration": calibration_name,
     }
+    if model.sequence:
+        config["calibration_sequence"] = [list(g) for g in model.sequence]
     cals: dict[int, ServoCalibration] = {}
     comments: dict[int, str] = {}
     for j in model.joints:
@@ -186,10 +205,7 @@ def build(model: OrcaModel, measured: dict[int, tuple[float, float, float]] | No
             travel = model.travel_deg.get(j.name)
             ratio = math.radians(travel) / span if travel else MOCK_RATIO
             lo_rad, hi_rad = 0.0, round(span * ratio / POS_SCALE) * POS_SCALE
-        lo_t, hi_t = _ticks_within(lo_rad, hi_rad)
-        d = ((j.rom[1] - 0.0) if j.inverted else (0.0 - j.rom[0])) * ratio
-        zero = min(max(int((lo_rad + d) / POS_SCALE), lo_t), hi_t)
-        cals[j.motor] = ServoCalibration(zero, lo_t, hi_t, ratio, lo_rad)
+        cals[j.motor] = linear_entry(lo_rad, hi_rad, ratio, j.rom, j.inverted, POS_SCALE)
         comments[j.motor] = f"{j.channel} (ORCA {j.name}{', inverted' if j.inverted else ''})"
     method = "auto" if measured is not None else "nominal"
     return config, Calibration(cals, method, config["name"]), comments
@@ -199,8 +215,11 @@ SECTION_NOTES = {
     "fingers": "Joints in ORCA's order, each linear (u in [0, 1] <-> its ROM, u0 at 0 deg; docs/hands.md),\n"
                "ranges = ORCA's joint_roms. max_speed_dps is nominal (ORCA sets none).",
     "servos": "One 1:1 servo per joint (ORCA's signed joint_to_motor_map: negative = inverted), ORCA's\n"
-              "arithmetic: rad = lo + (theta - rom_lo)*ratio (inverted: rom_hi - theta), ticks truncated.",
+              "arithmetic: rad = lo + (theta - rom_lo)*ratio (inverted: rom_hi - theta), ticks truncated.\n"
+              "travel_deg: ORCA's joint_motor_travel_v21 (motor degrees between the joint's hard stops).",
     "calibration": "Motor limits and ratios, kept apart (ORCA's calibration.yaml, converted).",
+    "calibration_sequence": "ORCA's calibration_sequence: `handctl calibrate` drives each group to its flex stops,\n"
+                            "then its extend stops, together (docs/hands.md).",
 }
 
 

@@ -49,7 +49,8 @@ from controller.model.pwlinear import PiecewiseLinear
 from controller.names import FINGER_JOINT_NAMES, PARTS, WRIST_JOINT_NAMES
 
 MODEL_SECTIONS = ("name", "description", "side", "fingers", "couplings")
-OTHER_SECTIONS = ("servos", "bus", "calibration", "safety", "retarget")   # play and teleop parts; kept in ``raw``
+# play, calibrate and teleop parts; kept in ``raw``
+OTHER_SECTIONS = ("servos", "bus", "calibration", "calibration_sequence", "safety", "retarget")
 
 CHORD_JOINTS: dict[str, tuple[str, str, str]] = {
     "thumb": ("cmc", "mcp", "ip"), **{f: ("mcp", "pip", "dip") for f in ("index", "middle", "ring", "little")}}

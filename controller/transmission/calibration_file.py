@@ -19,6 +19,7 @@ ratio is (max − min) over the joint's range and the limit is min_ticks.
 """
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -60,6 +61,25 @@ class Calibration:
     hand: str | None = None
     source: str | None = None
     lines: dict[int, int] = field(default_factory=dict)  # servo id -> line in the file, for messages
+
+
+def ticks_within(lo_rad: float, hi_rad: float, scale: float) -> tuple[int, int]:
+    """Whole ticks inside limits given in motor radians (a limit on a whole tick stays itself)."""
+    a, b = lo_rad / scale, hi_rad / scale
+    lo = round(a) if abs(a - round(a)) < 1e-6 else math.ceil(a)
+    hi = round(b) if abs(b - round(b)) < 1e-6 else math.floor(b)
+    return lo, hi
+
+
+def linear_entry(lo_rad: float, hi_rad: float, ratio: float, rom: tuple[float, float], inverted: bool,
+                 scale: float) -> ServoCalibration:
+    """A 1:1 servo's entry from its limits (motor rad) and ratio (motor rad per joint degree): whole
+    ticks within the limits, zero_ticks where the joint is at 0° (ORCA's arithmetic, truncated), and
+    the radians kept exactly."""
+    lo_t, hi_t = ticks_within(lo_rad, hi_rad, scale)
+    d = ((rom[1] - 0.0) if inverted else (0.0 - rom[0])) * ratio
+    zero = min(max(int((lo_rad + d) / scale), lo_t), hi_t)
+    return ServoCalibration(zero, lo_t, hi_t, ratio, lo_rad)
 
 
 def calibration_path(hand_raw: Mapping, hand_source: str) -> Path:

@@ -39,7 +39,7 @@ DEG = math.pi / 180.0
 DEFAULT_TICKS_PER_REV = 4096  # X-series and STS3215 (docs/design.md §5, §6)
 MAX_ARM_MM = 1000.0  # pulley radii and moment arms: a metre is a typo, and far beyond overflows
 _SERVO_FIELDS = frozenset({"id", "channel", "routing", "model", "pulley_radius_mm", "direction", "ticks_per_rev",
-                           "transmission", "inverted", "rounding", "joints", "spool_radius_mm"})
+                           "transmission", "inverted", "rounding", "joints", "spool_radius_mm", "travel_deg"})
 _DEFAULT_FIELDS = frozenset({"model", "pulley_radius_mm", "direction", "ticks_per_rev", "transmission", "rounding",
                              "spool_radius_mm"})
 NOMINAL_SPOOL_MM = 8.0   # linear/coupled servos: tendon per radian for the safety policy's mm (nominal)
@@ -72,6 +72,7 @@ class ServoSpec:
     inverted: bool = False                     # linear/coupled: ticks fall as the joint flexes
     rounding: Rounding = Rounding.NEAREST
     range_deg: tuple[float, float] = (0.0, 0.0)   # linear/coupled: the range of q (the first joint's)
+    travel_deg: float | None = None            # linear: nominal motor-shaft degrees between the joint's stops
 
     def arm(self, channel: str) -> float:
         """Moment arm (mm/rad) of this tendon at ``channel``; 0 if it does not cross it."""
@@ -192,6 +193,10 @@ def _linear_spec(item: Fields, servo_id: int, channel: str, model: str, kind: Tr
                  pick: object) -> ServoSpec:
     """A linear (1:1) or coupled servo entry."""
     inverted = item.boolean("inverted", default=False)
+    travel = item.number("travel_deg", default=None, lo=0.0, lo_open=True, hi=36000.0)
+    if travel is not None and kind is not Transmission.LINEAR:
+        raise item.error(f"servo {servo_id}: travel_deg is a linear servo's (its motor travel between the "
+                         f"joint's hard stops)", "travel_deg")
     tpr = int(pick("ticks_per_rev", "integer", fallback=DEFAULT_TICKS_PER_REV, lo=2))  # type: ignore[operator]
     spool = float(pick("spool_radius_mm", "number", fallback=NOMINAL_SPOOL_MM, lo=0.0, lo_open=True, hi=MAX_ARM_MM))  # type: ignore[operator]
     if item.has("routing"):
@@ -215,7 +220,7 @@ def _linear_spec(item: Fields, servo_id: int, channel: str, model: str, kind: Tr
     i = index[channel]
     q_range = tuple(sorted((lo_deg[i] / dist[0][1], hi_deg[i] / dist[0][1])))
     return ServoSpec(servo_id, channel, model, tuple(dist), spool, -1 if inverted else 1, tpr, kind, inverted,
-                     rounding, (float(q_range[0]), float(q_range[1])))
+                     rounding, (float(q_range[0]), float(q_range[1])), travel)
 
 
 class RoutingMap:

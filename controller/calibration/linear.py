@@ -1,0 +1,270 @@
+"""Calibrating 1:1 (linear, ORCA-style) servos on the hand: `handctl calibrate` on an ORCA hand.
+
+ORCA's routine (orca-core 0.12.0, docs/hands.md), step by step: the hand config's
+``calibration_sequence`` lists groups of joints (ORCA's: each thumb joint alone, then the four
+abductions, the four MCPs, the four PIPs, the wrist). Every servo is limp and in current-based
+position mode; a group's servos get the calibration current and torque, and are driven together,
+first to their flex stops, then to their extend stops: each sample puts the goal ``step`` ahead of
+the present position, and a servo is at its stop when its last ``num_stable`` positions lie within
+``threshold`` of the first of them. Its torque is then released for a moment and the relaxed
+position read: that is the limit (the tendon's stretch under the push is not joint travel). From
+the two limits: ``ratio = (hi − lo) / (rom_hi − rom_lo)`` motor radians per joint degree, and the
+calibration entry (``linear_entry``). The group goes back to 0° and limp. A servo that finds no stop
+within ``travel_bound`` × its nominal ``travel_deg`` (two turns without one) is abandoned: its
+tendon is slack, broken or off its spool.
+
+Stopping, the mode switch and the restore are ``BusSession``'s (procedure.py): every ending leaves
+every servo limp, in position mode, with its goal current back at its current limit.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from controller.bus.base import BusError, PortVanished
+from controller.calibration.procedure import BusSession, CalEvent, ServoOutcome
+from controller.errors import UserError
+from controller.formats.fields import Fields
+from controller.formats.yamlio import line_of
+from controller.play.ending import critical
+from controller.transmission.calibration_file import linear_entry
+from controller.transmission.mapping import ServoSpec, Transmission
+
+
+class Drive(enum.Enum):
+    FLEX = "flex"
+    EXTEND = "extend"
+
+
+@dataclass
+class LinearOptions:
+    current_ma: float = 300.0        # ORCA's default calibration current (Dynamixel)
+    step_rad: float = 0.15           # ORCA's calibration_step_size: the goal this far ahead of present
+    sample_s: float = 0.01           # one goal write and one read per sample
+    num_stable: int = 10             # ORCA's calibration_num_stable
+    threshold_rad: float = 0.01      # ORCA's calibration_threshold
+    release_s: float = 0.05          # torque off this long before the relaxed position is read
+    travel_bound: float = 1.5        # no stop within this many nominal travels: never stalls
+    turns_bound: float = 2.0         # without a nominal travel: this many turns (ORCA's slack check)
+    min_travel_rad: float = 0.05     # ORCA's MIN_MOTOR_TRAVEL_RAD: a shorter span is no measurement
+    travel_margin: float = 0.25      # measured travel off the nominal by more than this: said
+    return_s: float = 1.0            # at most this long back to 0° after a group
+
+
+def calibration_groups(raw: object, source: str, specs: Sequence[ServoSpec], ids: Sequence[int]) -> list[list[ServoSpec]]:
+    """The hand config's ``calibration_sequence`` (groups of channels) as groups of the selected
+    servos; servos it does not name follow, one group each, in the config's order."""
+    by_channel = {s.channel: s for s in specs}
+    wanted = set(ids)
+    top = Fields(raw, source, "hand config")
+    groups: list[list[ServoSpec]] = []
+    named: set[int] = set()
+    steps: list[object] = top.sequence("calibration_sequence", default=[]) or []
+    for index, group in enumerate(steps):
+        line = line_of(steps, index) or top.line("calibration_sequence")
+        if not isinstance(group, list) or not group:
+            raise UserError("calibration_sequence: each entry must be a list of channels, like "
+                            "[index.abd, middle.abd]", source, line)
+        members = []
+        for channel in group:
+            spec = by_channel.get(str(channel))
+            if spec is None or spec.transmission is not Transmission.LINEAR:
+                raise UserError(f"calibration_sequence: {channel!r} is not the channel of a linear servo of this "
+                                f"hand", source, line)
+            if spec.id in named:
+                raise UserError(f"calibration_sequence: {channel} is in two groups", source, line)
+            named.add(spec.id)
+            if spec.id in wanted:
+                members.append(spec)
+        if members:
+            groups.append(members)
+    groups += [[s] for s in specs if s.id in wanted and s.id not in named]
+    return groups
+
+
+class LinearCalibrator(BusSession):
+    """ORCA's hard-stop calibration of 1:1 servos, group by group (module docstring)."""
+
+    options: LinearOptions
+
+    def run_groups(self, groups: Sequence[Sequence[ServoSpec]], options: LinearOptions | None = None) -> list[ServoOutcome]:
+        from controller.bus.tables import OperatingMode
+
+        self.options = options or LinearOptions()
+        ids = [s.id for g in groups for s in g]
+        self.restored, self.restore_problem = False, None
+        outcomes: list[ServoOutcome] = []
+        mode_set = False
+        try:
+            with critical():   # the mode switch is whole or not begun; the finally restores it either way
+                self.bus.set_torque(list(self.mapping.ids), False)
+                mode_set = True
+                mode_set = self._force_mode(ids, OperatingMode.CURRENT_POSITION)
+            for n, group in enumerate(groups, start=1):
+                names = ", ".join(f"{s.id} ({s.channel})" for s in group)
+                self.reporter.event(CalEvent("servo", f"group {n}/{len(groups)}: servo {names}: to the flex, "
+                                                      f"then the extend stops", group[0].id, 0.0))
+                try:
+                    found = self._group(group)
+                except PortVanished:
+                    raise
+                except BusError as err:
+                    found = [ServoOutcome(s.id, s.channel, False, f"servo {s.id} ({s.channel}): bus error: {err}",
+                                          bus_fault=True) for s in group]
+                finally:
+                    for s in group:
+                        self._limp(s.id)
+                for o in found:
+                    self.reporter.event(CalEvent("found" if o.ok else "problem", o.message, o.servo_id, 1.0))
+                outcomes += found
+        finally:
+            with critical():
+                self._restore(ids, mode_set, OperatingMode.POSITION)
+        return outcomes
+
+    def _full_force(self, ids: Sequence[int]) -> None:
+        """Goal current back at each servo's current limit (where play's start-up check wants it)."""
+        from controller.bus.tables import Reg
+
+        read = getattr(self.bus, "read_register", None)
+        models = getattr(self.bus, "models", {})
+        limits = {}
+        for sid in ids:
+            model = models.get(sid) if isinstance(models, dict) else None
+            if read is None or model is None or not model.table.has(Reg.CURRENT_LIMIT):
+                continue
+            limits[sid] = read(sid, Reg.CURRENT_LIMIT) * (model.info.current_unit_ma or 1.0)
+        if limits:
+            self.bus.set_goal_current(limits)
+
+    # -- one group -------------------------------------------------------------------------------------
+    def _group(self, group: Sequence[ServoSpec]) -> list[ServoOutcome]:
+        o = self.options
+        ids = [s.id for s in group]
+        self.bus.set_goal_current({sid: o.current_ma for sid in ids})
+        start = self._positions(ids)
+        self.bus.write_goals(start)
+        self.bus.set_torque(ids, True)
+        stops: dict[int, dict[Drive, int]] = {sid: {} for sid in ids}
+        problems: dict[int, str] = {}
+        for drive in Drive:
+            active = [s for s in group if s.id not in problems]
+            for sid, found in self._drive(active, drive).items():
+                if isinstance(found, str):
+                    problems[sid] = found
+                else:
+                    stops[sid][drive] = found
+        outcomes = [self._outcome(s, stops[s.id], problems.get(s.id)) for s in group]
+        self._to_zero([out for out in outcomes if out.ok])
+        return outcomes
+
+    def _bound_ticks(self, spec: ServoSpec) -> float:
+        o = self.options
+        travel = math.radians(spec.travel_deg) * o.travel_bound if spec.travel_deg else 2 * math.pi * o.turns_bound
+        return travel * spec.ticks_per_rev / (2 * math.pi)
+
+    def _drive(self, group: Sequence[ServoSpec], drive: Drive) -> dict[int, int | str]:
+        """Drive the servos toward one stop together; per servo its relaxed stop or why none was found."""
+        o = self.options
+        sign = {s.id: (1 if drive is Drive.FLEX else -1) * (-1 if s.inverted else 1) for s in group}
+        ticks = {s.id: s.ticks_per_rev / (2 * math.pi) for s in group}
+        start = self._positions(list(sign))
+        history: dict[int, list[int]] = {sid: [] for sid in sign}
+        out: dict[int, int | str] = {}
+        active = set(sign)
+        while active:
+            present = self._positions(sorted(active))
+            for spec in group:
+                sid = spec.id
+                if sid not in active:
+                    continue
+                h = history[sid]
+                h.append(present[sid])
+                recent = h[-o.num_stable:]
+                if len(recent) == o.num_stable and all(abs(p - recent[0]) <= o.threshold_rad * ticks[sid]
+                                                       for p in recent):
+                    out[sid] = present[sid]
+                elif abs(present[sid] - start[sid]) > self._bound_ticks(spec):
+                    out[sid] = (f"servo {sid} ({spec.channel}): no {drive.value} stop within "
+                                f"{abs(present[sid] - start[sid])} ticks (the bound: {self._bound_what(spec)}): "
+                                f"tendon slack, broken or off its spool")
+                    self._limp(sid)
+            active -= set(out)
+            if active:
+                self.bus.write_goals({sid: round(present[sid] + sign[sid] * o.step_rad * ticks[sid])
+                                      for sid in sorted(active)})
+                self.sleep(o.sample_s)
+        return self._released({sid: p for sid, p in out.items() if isinstance(p, int)}) | \
+            {sid: p for sid, p in out.items() if isinstance(p, str)}
+
+    def _bound_what(self, spec: ServoSpec) -> str:
+        o = self.options
+        if spec.travel_deg:
+            return f"{o.travel_bound:g} x its {spec.travel_deg:g} deg travel"
+        return f"{o.turns_bound:g} turns"
+
+    def _released(self, stalled: dict[int, int]) -> dict[int, int | str]:
+        """Torque off a moment, read the relaxed positions (the limits), then hold them again."""
+        if not stalled:
+            return {}
+        ids = sorted(stalled)
+        self.bus.set_torque(ids, False)
+        self.sleep(self.options.release_s)
+        relaxed = self._positions(ids)
+        self.bus.write_goals(relaxed)
+        self.bus.set_torque(ids, True)
+        return dict(relaxed)
+
+    def _outcome(self, spec: ServoSpec, stops: dict[Drive, int], problem: str | None) -> ServoOutcome:
+        o = self.options
+        sid = spec.id
+        if problem is not None:
+            return ServoOutcome(sid, spec.channel, False, problem)
+        lo, hi = sorted((stops[Drive.FLEX], stops[Drive.EXTEND]))
+        scale = 2 * math.pi / spec.ticks_per_rev
+        span = (hi - lo) * scale
+        measured = {"flex": float(stops[Drive.FLEX]), "extend": float(stops[Drive.EXTEND])}
+        if span < o.min_travel_rad:
+            return ServoOutcome(sid, spec.channel, False,
+                                f"servo {sid} ({spec.channel}): its stops are {hi - lo} ticks apart, less than "
+                                f"{o.min_travel_rad:g} rad: the joint did not move (blocked, or no tendon)", None,
+                                measured)
+        rom = spec.range_deg
+        ratio = span / (rom[1] - rom[0])
+        cal = linear_entry(lo * scale, hi * scale, ratio, rom, spec.inverted, scale)
+        travel = math.degrees(span)
+        note = ""
+        if spec.travel_deg and abs(travel - spec.travel_deg) > o.travel_margin * spec.travel_deg:
+            note = f" (the config's nominal travel is {spec.travel_deg:g} deg: check the tendon)"
+        return ServoOutcome(sid, spec.channel, True,
+                            f"servo {sid} ({spec.channel}): stops {lo}..{hi}, travel {travel:.1f} deg, ratio "
+                            f"{ratio:.6f} rad/deg, zero {cal.zero_ticks}{note}", cal, measured)
+
+    def _to_zero(self, done: Sequence[ServoOutcome]) -> None:
+        """The calibrated joints back to 0° (ORCA does the same), within ``return_s``."""
+        goals = {o.servo_id: o.calibration.zero_ticks for o in done if o.calibration is not None}
+        if not goals:
+            return
+        self.bus.write_goals(goals)
+        waited = 0.0
+        while waited < self.options.return_s:
+            self.sleep(self.options.sample_s)
+            waited += self.options.sample_s
+            present = self._positions(sorted(goals))
+            if all(abs(present[sid] - g) <= 3 for sid, g in goals.items()):
+                return
+
+    def _positions(self, ids: Sequence[int]) -> dict[int, int]:
+        """Present positions, a lost reply retried (one must not spoil a calibration)."""
+        for attempt in range(3):
+            try:
+                return {sid: st.position for sid, st in self.bus.read_states(list(ids)).items()}
+            except PortVanished:
+                raise
+            except BusError:
+                if attempt == 2:
+                    raise
+                self.sleep(self.options.sample_s)
+        raise AssertionError("unreachable")
