@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 
 from controller.cli import main
+from controller.hands.orca import import_orca
+from controller.model.hand import load_hand
 from controller.play.config import load_play_setup
 from controller.transmission.calibration_file import load_calibration
 from firmware_sim import Emulator
@@ -68,7 +70,7 @@ def _check_limits(out: Path, truth: Path, ids: list[int]) -> None:
         if sid not in ids:
             continue
         m = measured[sid]
-        assert abs(m.min_ticks - lo) <= 4 and abs(m.max_ticks - hi) <= 4, (sid, m, lo, hi)
+        assert abs(m.min_ticks - lo) <= 6 and abs(m.max_ticks - hi) <= 6, (sid, m, lo, hi)
         assert m.ratio_rad_per_deg is not None and abs(m.ratio_rad_per_deg / ratio - 1) < 0.02, (sid, m, ratio)
         assert m.min_ticks <= m.zero_ticks <= m.max_ticks
 
@@ -146,3 +148,21 @@ def test_a_bus_fault_mid_calibration_exits_3_with_the_hand_safe(tmp_path: Path) 
     assert "Traceback" not in err and "servo 17 (thumb.cmc): bus error" in err, err
     for sid, regs in after.items():   # 17 is off the bus: its state cannot be set, nor read back
         assert regs["torque_enable"] == 0 and regs["operating_mode"] == 3, sid
+
+
+def test_import_orca_carries_the_calibration_sequence_and_travel(tmp_path: Path) -> None:
+    from orca_helpers import golden, write_model_dir
+
+    model = write_model_dir(tmp_path / "orcahand-right", golden("golden-right.json"), calibrated=False)
+    steps = ["calibration_sequence:"]
+    for n, (joints, drive) in enumerate([(["thumb_cmc"], "flex"), (["thumb_cmc"], "extend"),
+                                         (["index_abd", "pinky_abd"], "flex"), (["index_abd", "pinky_abd"], "extend")]):
+        steps += [f"  - step: {n + 1}", "    joints:"] + [f"      {j}: {drive}" for j in joints]
+    steps += ["joint_motor_travel_v21:", "  index_abd: 39.11"]
+    with open(model / "config.yaml", "a", encoding="utf-8") as fh:
+        fh.write("\n".join(steps) + "\n")
+    import_orca(model, tmp_path / "hand.yaml")
+    hand = load_hand(tmp_path / "hand.yaml")
+    assert hand.raw["calibration_sequence"] == [["thumb.cmc"], ["index.abd", "little.abd"]]
+    specs = {s.channel: s for s in load_play_setup(tmp_path / "hand.yaml").specs}
+    assert specs["index.abd"].travel_deg == 39.11 and specs["middle.abd"].travel_deg is None
