@@ -31,7 +31,7 @@ HW_OVERLOAD = 0x20
 
 TWO_PI = 2.0 * math.pi
 
-DXL_PUBLISHED = ["realtime_tick", "moving", "moving_status", "present_pwm", "present_current",
+DXL_PUBLISHED = ["realtime_tick", "moving", "moving_status", "present_pwm", "present_current", "present_load",
                  "present_velocity", "present_position", "velocity_trajectory", "position_trajectory",
                  "present_input_voltage", "present_temperature", "hardware_error_status",
                  "registered_instruction"]
@@ -491,7 +491,9 @@ class Servo:
                     return
                 except struct.error:
                     pass
-            self.publisher.pack(self.mem, dict(zip(DXL_PUBLISHED_ORDER, values, strict=False)))
+            named = dict(zip(DXL_PUBLISHED_ORDER, values, strict=False))
+            named["present_load"] = round(max(-1.0, min(1.0, frac)) * 1000)   # XC430: 0.1 % of stall, no current
+            self.publisher.pack(self.mem, named)
         else:
             vel = round(self.vel)
             sig = (q, vel, current, temp, self.hw_error, self.goal, self.torque_on, self.pending is not None,

@@ -44,6 +44,9 @@ SDK_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576
                   1152000, 2000000, 2500000, 3000000, 3500000, 4000000)
 
 
+PWM_FULL = 885   # X series: PWM Limit's range is 0..885 (100 %), e-manual
+
+
 class DynamixelPort(QuietPortMixin, PortHandler):
     """dynamixel_sdk.PortHandler with select-based waits and honest deadlines (see sdkport)."""
 
@@ -337,13 +340,18 @@ class DynamixelBus(SdkBus):
         self._sync_write(Reg.GOAL_CURRENT, raw)
 
     def set_torque_limit(self, fractions: Mapping[int, float]) -> None:
-        """As a goal current: fraction x the model's stall current (effective in current_position mode)."""
+        """As a goal current: fraction x the model's stall current (effective in current_position mode);
+        on a model without current control (XC430) as its PWM Limit (EEPROM: torque must be off)."""
         currents = {}
         for sid, f in fractions.items():
             model = self._model(sid)
             if not 0.0 <= f <= 1.0:
                 raise ValueError(f"servo {sid}: torque limit must be within 0..1, got {f}")
+            if not model.table.has(Reg.GOAL_CURRENT) and model.table.has(Reg.PWM_LIMIT):
+                self._write_eeprom([sid], Reg.PWM_LIMIT, round(f * PWM_FULL))
+                continue
             if model.info.stall_current_ma is None:
                 raise Unsupported(f"servo {sid}: {model.name} has no stall current in its table", sid)
             currents[sid] = f * model.info.stall_current_ma
-        self.set_goal_current(currents)
+        if currents:
+            self.set_goal_current(currents)

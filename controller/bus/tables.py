@@ -43,6 +43,7 @@ class Reg(str, Enum):
     MAX_VOLTAGE_LIMIT = "max_voltage_limit"
     MIN_VOLTAGE_LIMIT = "min_voltage_limit"
     CURRENT_LIMIT = "current_limit"
+    PWM_LIMIT = "pwm_limit"
     VELOCITY_LIMIT = "velocity_limit"
     MAX_TORQUE = "max_torque"
     MAX_POSITION_LIMIT = "max_position_limit"
@@ -220,7 +221,8 @@ _REGISTER_FIELDS = ("address", "size", "access", "area", "encoding", "sign_bit")
 _TOP_FIELDS = ("series", "protocol", "byte_order", "registers", "baud_rates", "operating_modes",
                "error_bits", "units", "models")
 _MODEL_FIELDS = ("model_number", "byte_order", "ticks_per_rev", "position_range", "current_unit_ma",
-                 "stall_current_ma", "stall_torque_nm", "max_rpm", "baud_codes")
+                 "stall_current_ma", "stall_torque_nm", "max_rpm", "baud_codes", "without", "registers",
+                 "operating_modes", "load_fraction")
 
 
 _E = TypeVar("_E", bound=Enum)
@@ -354,9 +356,40 @@ def load_table_file(path: str | os.PathLike[str]) -> tuple[ControlTable, list[Se
             max_rpm=m.number("max_rpm", None, lo=0, lo_open=True),
             baud_codes=codes,
         )
-        models.append(ServoModel(info=info, table=table if model_big == big_endian
-                                 else _with_byte_order(table, model_big)))
+        own = table if model_big == big_endian else _with_byte_order(table, model_big)
+        models.append(ServoModel(info=info, table=_model_table(own, m, source, model_big)))
     return table, models
+
+
+def _model_table(table: ControlTable, m: Fields, source: str, big_endian: bool) -> ControlTable:
+    """A model's own variant of its series' table (the same series, so it shares a bus): registers
+    it lacks (``without``), registers of its own (``registers``), its own operating modes and
+    Present Load unit (``load_fraction``). The XC430 is one: no current sensing, Present Load instead."""
+    if not any(m.has(k) for k in ("without", "registers", "operating_modes", "load_fraction")):
+        return table
+    registers = dict(table.registers)
+    for name in m.sequence("without", []):
+        reg = _enum_value(Reg, name, m, "register")
+        if reg not in registers:
+            raise m.error(f"without: {name} is not a register of the series", "without")
+        del registers[reg]
+    if m.has("registers"):
+        own = m.mapping("registers")
+        for key, data in own.data.items():
+            reg = _enum_value(Reg, key, own, "register")
+            registers[reg] = _load_register(reg, data, source, big_endian)
+    modes = dict(table.operating_modes)
+    if m.has("operating_modes"):
+        mf = m.mapping("operating_modes")
+        modes = {}
+        for key, value in mf.data.items():
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise mf.error(f"operating mode {key} must be an integer register value", key)
+            modes[_enum_value(OperatingMode, key, mf, "operating mode")] = value
+    units = table.units
+    if m.has("load_fraction"):
+        units = dataclasses.replace(units, load_fraction=m.number("load_fraction", lo=0, lo_open=True))
+    return dataclasses.replace(table, registers=registers, operating_modes=modes, units=units)
 
 
 def _with_byte_order(table: ControlTable, big_endian: bool) -> ControlTable:

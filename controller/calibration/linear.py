@@ -88,6 +88,7 @@ class LinearCalibrator(BusSession):
     """ORCA's hard-stop calibration of 1:1 servos, group by group (module docstring)."""
 
     options: LinearOptions
+    pwm_ids: frozenset[int] = frozenset()   # servos without current control, limited by PWM (set per run)
 
     def run_groups(self, groups: Sequence[Sequence[ServoSpec]], options: LinearOptions | None = None) -> list[ServoOutcome]:
         from controller.bus.tables import OperatingMode
@@ -101,7 +102,7 @@ class LinearCalibrator(BusSession):
             with critical():   # the mode switch is whole or not begun; the finally restores it either way
                 self.bus.set_torque(list(self.mapping.ids), False)
                 mode_set = True
-                mode_set = self._force_mode(ids, OperatingMode.CURRENT_POSITION)
+                self._set_modes(ids)
             for n, group in enumerate(groups, start=1):
                 names = ", ".join(f"{s.id} ({s.channel})" for s in group)
                 self.reporter.event(CalEvent("servo", f"group {n}/{len(groups)}: servo {names}: to the flex, "
@@ -124,12 +125,49 @@ class LinearCalibrator(BusSession):
                 self._restore(ids, mode_set, OperatingMode.POSITION)
         return outcomes
 
+    def _set_modes(self, ids: Sequence[int]) -> None:
+        """Current-based position mode; a servo without current control (ORCA's XC430 wrist) goes to
+        extended position mode, as ORCA puts its wrist, its force limited by its PWM Limit instead."""
+        from controller.bus.tables import OperatingMode
+
+        models = getattr(self.bus, "models", {})
+        self.pwm_ids = frozenset(sid for sid in ids if isinstance(models, dict) and sid in models
+                                 and not models[sid].supports(OperatingMode.CURRENT_POSITION))
+        current = [sid for sid in ids if sid not in self.pwm_ids]
+        if current:
+            self.bus.set_operating_mode(current, OperatingMode.CURRENT_POSITION)
+        if self.pwm_ids:
+            pwm = sorted(self.pwm_ids)
+            self.bus.set_operating_mode(pwm, OperatingMode.EXTENDED_POSITION)
+            self.reporter.event(CalEvent("note", f"servo {', '.join(map(str, pwm))}: no current control; extended "
+                                                  f"position mode, the force limited by the PWM Limit"))
+
+    def _force_limit(self, ids: Sequence[int]) -> None:
+        """The calibration current; for a PWM-limited servo the same share of its stall torque."""
+        from controller.bus.tables import default_registry
+
+        current = {sid: self.options.current_ma for sid in ids if sid not in self.pwm_ids}
+        if current:
+            self.bus.set_goal_current(current)
+        specs = {s.id: s for s in self.mapping.specs}
+        shares = {}
+        for sid in ids:
+            if sid in self.pwm_ids:
+                stall = default_registry().model(specs[sid].model).info.stall_current_ma or self.options.current_ma
+                shares[sid] = min(1.0, self.options.current_ma / stall)
+        if shares:
+            self.bus.set_torque_limit(shares)     # PWM Limit, EEPROM: the group is limp here
+
     def _full_force(self, ids: Sequence[int]) -> None:
-        """Goal current back at each servo's current limit (where play's start-up check wants it)."""
+        """Goal current back at each servo's current limit (where play's start-up check wants it);
+        a PWM-limited servo's PWM Limit back at 100 %."""
         from controller.bus.tables import Reg
 
         read = getattr(self.bus, "read_register", None)
         models = getattr(self.bus, "models", {})
+        pwm = [sid for sid in ids if sid in self.pwm_ids]
+        if pwm:
+            self.bus.set_torque_limit({sid: 1.0 for sid in pwm})
         limits = {}
         for sid in ids:
             model = models.get(sid) if isinstance(models, dict) else None
@@ -141,9 +179,8 @@ class LinearCalibrator(BusSession):
 
     # -- one group -------------------------------------------------------------------------------------
     def _group(self, group: Sequence[ServoSpec]) -> list[ServoOutcome]:
-        o = self.options
         ids = [s.id for s in group]
-        self.bus.set_goal_current({sid: o.current_ma for sid in ids})
+        self._force_limit(ids)
         start = self._positions(ids)
         self.bus.write_goals(start)
         self.bus.set_torque(ids, True)

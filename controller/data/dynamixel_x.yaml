@@ -1,7 +1,9 @@
 # Client-side control table: ROBOTIS DYNAMIXEL X series, Protocol 2.0.
 #
 # Addresses, sizes and access are the values of the ROBOTIS e-manual control tables for XL330-M288,
-# XC330-T288 and XM430-W350 (the rows this controller uses; the three models share them).
+# XC330-T288, XM430-W350 and XC430-W150/W240 (the rows this controller uses; the models share them,
+# except that the XC430s have no current sensing: no Current Limit, Goal Current or current modes, and
+# Present Load where the others have Present Current; their entries below say so).
 # This file is the controller's own copy and is deliberately independent of firmware_sim's tables:
 # tests/bus/test_bus_tables.py checks it against the manual values quoted in docs/design.md §5.
 #
@@ -22,6 +24,7 @@ registers:
   temperature_limit:    {address: 31,  size: 1, access: rw, area: eeprom}
   max_voltage_limit:    {address: 32,  size: 2, access: rw, area: eeprom}
   min_voltage_limit:    {address: 34,  size: 2, access: rw, area: eeprom}
+  pwm_limit:            {address: 36,  size: 2, access: rw, area: eeprom}
   current_limit:        {address: 38,  size: 2, access: rw, area: eeprom}
   velocity_limit:       {address: 44,  size: 4, access: rw, area: eeprom}
   max_position_limit:   {address: 48,  size: 4, access: rw, area: eeprom}
@@ -85,3 +88,29 @@ models:
     stall_torque_nm: 4.1
     max_rpm: 46
     baud_codes: [0, 1, 2, 3, 4, 5, 6, 7]
+  XC430-W150:
+    model_number: 1070
+    ticks_per_rev: 4096
+    position_range: [0, 4095]
+    stall_current_ma: 1400       # e-manual: 1.6 N.m, 1.4 A at 12.0 V
+    stall_torque_nm: 1.6
+    max_rpm: 106
+    baud_codes: [0, 1, 2, 3, 4, 5, 6, 7]
+    without: [current_limit, goal_current, present_current]
+    registers:
+      present_load:     {address: 126, size: 2, access: r, area: ram, encoding: twos_complement}   # 0.1 %
+    operating_modes: {velocity: 1, position: 3, extended_position: 4, pwm: 16}
+    load_fraction: 0.001
+  XC430-W240:                    # ORCA v2's wrist (orca-core: XC430-T240BB, model number 1080)
+    model_number: 1080
+    ticks_per_rev: 4096
+    position_range: [0, 4095]
+    stall_current_ma: 1400       # e-manual: 1.9 N.m, 1.4 A at 12.0 V
+    stall_torque_nm: 1.9
+    max_rpm: 70
+    baud_codes: [0, 1, 2, 3, 4, 5, 6, 7]
+    without: [current_limit, goal_current, present_current]
+    registers:
+      present_load:     {address: 126, size: 2, access: r, area: ram, encoding: twos_complement}   # 0.1 %
+    operating_modes: {velocity: 1, position: 3, extended_position: 4, pwm: 16}
+    load_fraction: 0.001

@@ -32,7 +32,7 @@ POS_SCALE = 2.0 * math.pi / TICKS_PER_REV          # ORCA's DEFAULT_POS_SCALE
 MOCK_RATIO = 0.007                                 # orca-core MockOrcaHand: rad per joint degree
 NOMINAL_SPEED_DPS = 300.0                          # ORCA has no joint speed limit; nominal
 FINGER_MODEL = "XC330-T288"                        # orca-core constants: finger motors
-WRIST_MODEL = "XM430-W350"   # stand-in for ORCA's XC430-T240BB wrist (model 1080), not in handctl's tables yet
+WRIST_MODEL = "XC430-W240"                         # orca-core's XC430-T240BB wrist: model number 1080
 _FINGERS = {"thumb": "thumb", "index": "index", "middle": "middle", "ring": "ring", "pinky": "little"}
 
 

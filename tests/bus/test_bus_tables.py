@@ -38,7 +38,12 @@ FEETECH_STS_GOLDEN = [
     (Reg.MODEL_NUMBER, 3, 2), (Reg.ID, 5, 1), (Reg.RETURN_DELAY, 7, 1), (Reg.PRESENT_VELOCITY, 58, 2),
 ]
 
-MODEL_NUMBERS = {"XL330-M288": 1200, "XC330-T288": 1220, "XM430-W350": 1020, "STS3215": 777, "SCS0009": 1284}
+MODEL_NUMBERS = {"XL330-M288": 1200, "XC330-T288": 1220, "XM430-W350": 1020, "STS3215": 777, "SCS0009": 1284,
+                 "XC430-W150": 1070, "XC430-W240": 1080}
+
+# The XC430-W150/W240 e-manual tables: the X rows without current sensing, Present Load in its place.
+XC430_GOLDEN = [row for row in DYNAMIXEL_X_GOLDEN if row[0] not in (Reg.GOAL_CURRENT, Reg.PRESENT_CURRENT)] + [
+    (Reg.PRESENT_LOAD, 126, 2), (Reg.PWM_LIMIT, 36, 2)]
 
 
 @pytest.mark.parametrize("reg,address,size", DYNAMIXEL_X_GOLDEN)
@@ -46,6 +51,22 @@ MODEL_NUMBERS = {"XL330-M288": 1200, "XC330-T288": 1220, "XM430-W350": 1020, "ST
 def test_dynamixel_x_addresses(model: str, reg: Reg, address: int, size: int) -> None:
     r = default_registry().model(model).table[reg]
     assert (r.address, r.size) == (address, size)
+
+
+@pytest.mark.parametrize("reg,address,size", XC430_GOLDEN)
+@pytest.mark.parametrize("model", ["XC430-W150", "XC430-W240"])
+def test_xc430_addresses(model: str, reg: Reg, address: int, size: int) -> None:
+    r = default_registry().model(model).table[reg]
+    assert (r.address, r.size) == (address, size)
+
+
+def test_xc430_has_no_current_control_and_shares_the_x_series() -> None:
+    xc = default_registry().model("XC430-W240")
+    assert not xc.table.has(Reg.GOAL_CURRENT) and not xc.table.has(Reg.CURRENT_LIMIT)
+    assert not xc.supports(OperatingMode.CURRENT_POSITION) and not xc.supports(OperatingMode.CURRENT)
+    assert xc.table.operating_modes[OperatingMode.EXTENDED_POSITION] == 4
+    assert xc.table.units.load_fraction == 0.001          # Present Load: 0.1 %
+    assert xc.table.series == default_registry().model("XC330-T288").table.series   # one bus with the fingers
 
 
 @pytest.mark.parametrize("reg,address,size", FEETECH_STS_GOLDEN)

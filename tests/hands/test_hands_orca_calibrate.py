@@ -78,7 +78,10 @@ def _check_limits(out: Path, truth: Path, ids: list[int]) -> None:
 def _left_as_play_expects(after: dict) -> None:
     for sid, regs in after.items():
         assert regs["torque_enable"] == 0 and regs["operating_mode"] == 3, (sid, regs["operating_mode"])
-        assert regs["goal_current"] in (0, regs["current_limit"]), sid   # full force (untouched: 0)
+        if "goal_current" in regs:
+            assert regs["goal_current"] in (0, regs["current_limit"]), sid   # full force (untouched: 0)
+        else:   # the XC430 wrist: no current control, its force limited by PWM Limit during the run
+            assert regs["model_number"] == 1080 and regs["pwm_limit"] == 885, sid
 
 
 def test_calibrate_finds_the_true_stops_of_a_group_and_a_lone_joint(tmp_path: Path, capsys) -> None:
@@ -88,6 +91,15 @@ def test_calibrate_finds_the_true_stops_of_a_group_and_a_lone_joint(tmp_path: Pa
     assert "group 2/2: servo 4 (index.abd), 5 (middle.abd), 6 (ring.abd), 13 (little.abd)" in err   # ORCA's grouping
     _check_limits(out, truth, [4, 5, 6, 13, 17])
     assert load_calibration(out).servos[3] == load_play_setup(HAND).calibration.servos[3]   # the others kept
+    _left_as_play_expects(after)
+
+
+def test_calibrate_the_xc430_wrist_by_pwm(tmp_path: Path, capsys) -> None:
+    code, out, after, truth = _calibrate(tmp_path, "1")
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "servo 1: no current control; extended position mode, the force limited by the PWM Limit" in err
+    _check_limits(out, truth, [1])
     _left_as_play_expects(after)
 
 
