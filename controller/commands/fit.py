@@ -18,7 +18,7 @@ from controller.errors import UserError
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fit", help="fit a spectrum (gesture file) to recorded joint angles (CSV)",
                        description="Fit the paper's curve families to joint angles measured over time (CSV: t and "
-                                   "<finger>.<joint>.deg columns), with breakpoints found automatically and the "
+                                   "<channel>.deg columns of the hand's channels), with breakpoints found automatically and the "
                                    "fewest segments within tolerance; write the spectrum as a gesture file and "
                                    "report the error ε of the paper's eq. (9) per channel.")
     p.add_argument("recording", metavar="RECORDING.csv", help="measured joint angles over time")
@@ -54,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from controller.formats import safe_write
     from controller.formats.safe_write import Overwrite
     from controller.model.handfile import load_hand_arg
+    from controller.names import CHANNELS
 
     tolerance = DEFAULT_TOLERANCE_DEG if args.tolerance is None else args.tolerance
     if not (math.isfinite(tolerance) and 0.0 < tolerance <= 45.0):
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     max_eps = parse_fraction(args.max_eps, "--max-eps") if args.max_eps is not None else None
     safe_write.check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     hand = load_hand_arg(args.hand)
-    recording = load_recording(args.recording)
+    recording = load_recording(args.recording, tuple(getattr(hand, "channels", ()) or ()) or CHANNELS)
     fit = fit_recording(recording, hand, tolerance)
     name = args.name or default_name(args.out)
     description = args.description or f"Fitted from {os.path.basename(args.recording)} by handctl fit."

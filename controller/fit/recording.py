@@ -1,7 +1,8 @@
 """Recordings of measured joint angles (CSV) for fitting: read, check, and say exactly what is wrong.
 
 Format: a header row, then one row per sample. Columns: ``t`` (seconds, strictly increasing) and any
-of ``<finger>.<joint>.deg`` (docs/design.md §2 names, e.g. ``index.mcp.deg``). A render or play CSV can be
+of ``<channel>.deg`` for the hand's channels (docs/hands.md: the default hand's 15 such as
+``index.mcp.deg``; an ORCA hand's ``wrist.flex.deg``, ``index.abd.deg``, ...). A render or play CSV can be
 fitted as it is: its ``<channel>.u`` and ``servo<ID>.goal/present`` columns are recognised and ignored
 (the fit uses the angles). Lines starting with ``#`` and blank lines are skipped. Every problem — an
 unknown or repeated column, a row of the wrong length, a cell that is not a number, NaN or infinity, time
@@ -49,33 +50,37 @@ class Recording:
     ignored_columns: list[str] = field(default_factory=list)
     rows: int = 0                          # sample rows in the file (N is fewer when it was decimated)
     stride: int = 1                        # every how many rows one was kept (and the last row)
+    hand_channels: tuple[str, ...] = CHANNELS   # the channels a column may name, in the hand's order
 
     @property
     def channels(self) -> list[str]:
-        """The recorded channels, in CHANNELS order."""
-        return [c for c in CHANNELS if c in self.theta_deg]
+        """The recorded channels, in the hand's order."""
+        return [c for c in self.hand_channels if c in self.theta_deg]
 
     @property
     def missing(self) -> list[str]:
-        return [c for c in CHANNELS if c not in self.theta_deg]
+        return [c for c in self.hand_channels if c not in self.theta_deg]
 
 
-def _expected() -> str:
-    return "t and <finger>.<joint>.deg columns such as index.mcp.deg (thumb: cmc, mcp, ip; others: mcp, pip, dip)"
+def _expected(channels: tuple[str, ...]) -> str:
+    if channels == CHANNELS:
+        return "t and <finger>.<joint>.deg columns such as index.mcp.deg (thumb: cmc, mcp, ip; others: mcp, pip, dip)"
+    return f"t and <channel>.deg columns of the hand's channels ({', '.join(channels)})"
 
 
-def _column_channel(name: str, source: str) -> str | None:
+def _column_channel(name: str, source: str, channels: tuple[str, ...] = CHANNELS) -> str | None:
     """The channel of a ``<channel>.deg`` column, None for ``t``/ignored; UserError for anything else."""
-    if name == "t" or _SERVO_COLUMN.match(name) or (name.endswith(".u") and name[:-2] in CHANNEL_INDEX):
+    known = CHANNEL_INDEX if channels == CHANNELS else set(channels)
+    if name == "t" or _SERVO_COLUMN.match(name) or (name.endswith(".u") and name[:-2] in known):
         return None
-    if name.endswith(".deg") and name[:-4] in CHANNEL_INDEX:
+    if name.endswith(".deg") and name[:-4] in known:
         return name[:-4]
     if not name:
-        raise UserError(f"empty column name in the header; expected {_expected()}", source, 1)
-    candidates = ["t"] + [f"{c}.deg" for c in CHANNELS]
+        raise UserError(f"empty column name in the header; expected {_expected(channels)}", source, 1)
+    candidates = ["t"] + [f"{c}.deg" for c in channels]
     close = difflib.get_close_matches(name, candidates, n=1)
     hint = f" (did you mean {close[0]}?)" if close else ""
-    raise UserError(f"unknown column {name!r}{hint}; expected {_expected()}", source, 1)
+    raise UserError(f"unknown column {name!r}{hint}; expected {_expected(channels)}", source, 1)
 
 
 def _cell(text: str, column: str, source: str, line: int) -> float:
@@ -95,8 +100,9 @@ def _cell(text: str, column: str, source: str, line: int) -> float:
     return value
 
 
-def load_recording(path: str | os.PathLike[str]) -> Recording:
-    """Read and check a recording CSV, streaming it (memory stays that of the kept samples)."""
+def load_recording(path: str | os.PathLike[str], channels: tuple[str, ...] = CHANNELS) -> Recording:
+    """Read and check a recording CSV, streaming it (memory stays that of the kept samples); its
+    columns may name ``channels`` (a hand's; the default hand's 15 by default)."""
     source = os.fspath(path)
     with open_regular(source, MAX_FILE_BYTES) as raw:
         lines, last = 0, b"\n"
@@ -106,22 +112,23 @@ def load_recording(path: str | os.PathLike[str]) -> Recording:
         raw.seek(0)
         text = io.TextIOWrapper(raw, encoding="utf-8", newline=None)
         try:
-            return _parse_lines(text, source, lines + (last != b"\n"))
+            return _parse_lines(text, source, lines + (last != b"\n"), tuple(channels))
         except UnicodeDecodeError as err:
             raise UserError(f"file is not UTF-8 text ({err.reason})", source) from None
 
 
-def parse_recording(text: str, source: str = "<recording>") -> Recording:
+def parse_recording(text: str, source: str = "<recording>", channels: tuple[str, ...] = CHANNELS) -> Recording:
     """Parse recording CSV text (see the module docstring for the format)."""
     lines = text.splitlines()
-    return _parse_lines(iter(lines), source, len(lines))
+    return _parse_lines(iter(lines), source, len(lines), tuple(channels))
 
 
 def _skipped(row: list[str]) -> bool:
     return not row or all(not cell.strip() for cell in row) or row[0].lstrip().startswith("#")
 
 
-def _parse_lines(lines: Iterator[str], source: str, line_count: int) -> Recording:
+def _parse_lines(lines: Iterator[str], source: str, line_count: int,
+                 channels: tuple[str, ...] = CHANNELS) -> Recording:
     """The recording from its lines; every row is checked, every ``stride``-th kept (and the last)."""
     number = 0
     header: list[str] | None = None
@@ -132,7 +139,7 @@ def _parse_lines(lines: Iterator[str], source: str, line_count: int) -> Recordin
             header = row
             break
     if header is None:
-        raise UserError(f"the recording is empty; expected a header row of {_expected()}", source, 1)
+        raise UserError(f"the recording is empty; expected a header row of {_expected(channels)}", source, 1)
     header_line = number
     names = [h.strip() for h in header]
     seen: dict[str, int] = {}
@@ -141,12 +148,12 @@ def _parse_lines(lines: Iterator[str], source: str, line_count: int) -> Recordin
             raise UserError(f"column {name!r} appears twice in the header", source, header_line)
         seen[name] = 1
     if "t" not in seen:
-        raise UserError(f"no `t` column (time in seconds); expected {_expected()}", source, header_line)
-    channel_of = [(_column_channel(n, source) if n != "t" else None) for n in names]
+        raise UserError(f"no `t` column (time in seconds); expected {_expected(channels)}", source, header_line)
+    channel_of = [(_column_channel(n, source, channels) if n != "t" else None) for n in names]
     recorded = [(i, ch) for i, ch in enumerate(channel_of) if ch is not None]
     ignored = [n for n, ch in zip(names, channel_of, strict=True) if ch is None and n != "t"]
     if not recorded:
-        raise UserError(f"no joint-angle columns; expected {_expected()}", source, header_line)
+        raise UserError(f"no joint-angle columns; expected {_expected(channels)}", source, header_line)
     columns = _Columns(names, names.index("t"), recorded, source)
     stride = max(1, math.ceil(max(0, line_count - header_line) / MAX_FIT_SAMPLES))
     kept = _Kept(stride, max(0, line_count - header_line) // stride + 2, len(recorded))
@@ -166,7 +173,7 @@ def _parse_lines(lines: Iterator[str], source: str, line_count: int) -> Recordin
     t, values, line_numbers = kept.arrays()
     theta = {ch: values[:, j] for j, (_, ch) in enumerate(recorded)}
     stride = kept.stride if kept.rows > t.shape[0] else 1
-    return Recording(source, t, theta, line_numbers, ignored, kept.rows, stride)
+    return Recording(source, t, theta, line_numbers, ignored, kept.rows, stride, channels)
 
 
 class _Kept:

@@ -775,20 +775,23 @@ class RecordingFit:
     duration: float                             # s, last sample − first sample
     samples: int
     tolerance: float                            # deg, as requested
-    channels: dict[str, ChannelFit]             # CHANNELS order
+    channels: dict[str, ChannelFit]             # the hand's order
     u: dict[str, np.ndarray]                    # measured u per fitted channel (after clipping)
     missing: list[str]                          # channels the recording does not have
     clipped: dict[str, int]                     # samples outside the hand's range, clipped to it
     seconds: float = 0.0                        # fitting time
+    hand_channels: tuple[str, ...] = ()         # the hand's driven channels (empty: the default hand's)
 
     def missing_note(self) -> list[str]:
         """What the fitted spectrum does for each joint the recording lacks."""
-        from controller.names import FINGERS, joints_of
+        from controller.names import CHANNELS
 
         lines: list[str] = []
         missing = set(self.missing)
-        for finger in FINGERS:
-            chans = [f"{finger}.{j}" for j in joints_of(finger)]
+        fingers: dict[str, list[str]] = {}
+        for c in self.hand_channels or CHANNELS:
+            fingers.setdefault(c.split(".")[0], []).append(c)
+        for finger, chans in fingers.items():
             absent = [c for c in chans if c in missing]
             if len(absent) == len(chans):
                 lines.append(f"{finger}: not in the recording; holds the open hand (u0)")
@@ -817,17 +820,16 @@ def channel_theta_of_u(kinematics: Any, index: int, u0: np.ndarray) -> ThetaOfU:
 def measured(recording: Any, hand: Any) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
     """(θ clipped to the hand's range, u through the exact inverse kinematics, clipped counts).
 
-    Both arrays are (N, 15) in CHANNELS order; channels the recording lacks are the open hand (θ = 0).
-    u is only defined inside [θ_min, θ_max], so angles outside are clipped first (and counted)."""
-    from controller.names import CHANNEL_INDEX, CHANNELS
-
+    Both arrays are (N, channels) in the hand's order; channels the recording lacks are the open hand
+    (θ = 0). u is only defined inside [θ_min, θ_max], so angles outside are clipped first (and counted)."""
+    index = channel_index(hand)
     n = recording.t.shape[0]
-    theta = np.zeros((n, len(CHANNELS)))
+    theta = np.zeros((n, len(index)))
     lo = np.asarray(hand.theta_min_deg, dtype=float)
     hi = np.asarray(hand.theta_max_deg, dtype=float)
     clipped: dict[str, int] = {}
     for channel, values in recording.theta_deg.items():
-        i = CHANNEL_INDEX[channel]
+        i = index[channel]
         outside = (values < lo[i]) | (values > hi[i])
         if outside.any():
             clipped[channel] = int(outside.sum())
@@ -836,18 +838,29 @@ def measured(recording: Any, hand: Any) -> tuple[np.ndarray, np.ndarray, dict[st
 
 
 def fit_recording(recording: Any, hand: Any, tolerance_deg: float = DEFAULT_TOLERANCE_DEG) -> RecordingFit:
-    """Fit every channel of a recording (``controller.fit.recording.Recording``) on ``hand``."""
-    from controller.names import CHANNEL_INDEX
-
+    """Fit every channel of a recording (``controller.fit.recording.Recording``) on ``hand``; linear
+    joints fit in their own u (docs/hands.md), like the chord joints."""
     start = time.perf_counter()
+    index = channel_index(hand)
     theta, u, clipped = measured(recording, hand)
     u0 = np.asarray(hand.u0, dtype=float)
     channels: dict[str, ChannelFit] = {}
+    driven = set(getattr(hand, "actuated", ()) or index)    # a passive joint follows its rule: not fitted
     for channel in recording.channels:
-        i = CHANNEL_INDEX[channel]
+        if channel not in driven:
+            continue
+        i = index[channel]
         channels[channel] = fit_channel(recording.t, u[:, i], theta[:, i],
                                         channel_theta_of_u(hand.kinematics, i, u0), tolerance_deg)
     t = recording.t
     return RecordingFit(recording.source, float(t[0]), float(t[-1] - t[0]), int(t.shape[0]), tolerance_deg,
-                        channels, {c: u[:, CHANNEL_INDEX[c]] for c in recording.channels}, recording.missing,
-                        clipped, time.perf_counter() - start)
+                        channels, {c: u[:, index[c]] for c in channels}, recording.missing,
+                        clipped, time.perf_counter() - start, tuple(getattr(hand, "actuated", ())))
+
+
+def channel_index(hand: Any) -> dict[str, int]:
+    """Channel → column of the hand's θ/u arrays (the default hand's 15 when it names none)."""
+    from controller.names import CHANNEL_INDEX
+
+    channels = tuple(getattr(hand, "channels", ()) or ())
+    return {c: i for i, c in enumerate(channels)} if channels else dict(CHANNEL_INDEX)

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from controller.fit.segments import FAMILIES, RecordingFit, epsilon
+from controller.fit.segments import FAMILIES, RecordingFit, channel_index, epsilon
 from controller.model.posture import UNCLASSIFIED, classify_hand
-from controller.names import CHANNEL_INDEX, CHANNELS, FINGERS
+from controller.names import CHANNELS, FINGERS
 
 
 @dataclass
@@ -85,10 +85,7 @@ def gesture_text(fit: RecordingFit, name: str, description: str, hand_source: st
         if unclassified:
             lines.append(f"# final posture left out for {', '.join(unclassified)}: between extended and flexed")
     lines.append("channels:")
-    for channel in CHANNELS:
-        if channel not in fit.channels:
-            continue
-        cf = fit.channels[channel]
+    for channel, cf in fit.channels.items():   # the hand's order
         families = ", ".join(seg.family for seg in cf.segments)
         n = len(cf.segments)
         comment = (f"  # {channel}: {n} segment{'s' if n != 1 else ''} ({families}); ε {100 * cf.eps:.2f}%, "
@@ -121,15 +118,17 @@ def render_check(text: str, source: str, fit: RecordingFit, recording: Any, hand
     u = gesture.sample_many(times)
     theta, _active = pose.theta_deg_many(u)
     rendered_u = np.asarray(hand.kinematics.u_from_theta(theta), dtype=float)
+    index = channel_index(hand)
     max_abs: dict[str, float] = {}
     eps: dict[str, float] = {}
     for channel in fit.channels:
-        i = CHANNEL_INDEX[channel]
+        i = index[channel]
         measured = np.clip(recording.theta_deg[channel], hand.theta_min_deg[i], hand.theta_max_deg[i])
         max_abs[channel] = float(np.max(np.abs(theta[:, i] - measured)))
         eps[channel] = epsilon(fit.u[channel], rendered_u[:, i])
     final_theta, _ = pose.theta_deg_tick(gesture.sample(gesture.duration))
-    return RenderCheck(max_abs, eps, classify_hand(final_theta, hand.theta_max_deg))
+    channels = tuple(getattr(hand, "channels", ()) or CHANNELS)
+    return RenderCheck(max_abs, eps, classify_hand(final_theta, hand.theta_max_deg, channels))
 
 
 def default_name(out_path: str) -> str:
