@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from controller.commands._flags import add_ignore_missing
 from controller.errors import UserError
 
 
@@ -15,6 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="FIG.png", required=True, help="image file to write (PNG, SVG, PDF)")
     p.add_argument("--hand", metavar="HAND", help="hand config (default: configs/hand.yaml)")
     p.add_argument("--rate", metavar="HZ", type=float, default=200.0, help="samples per second (default 200)")
+    add_ignore_missing(p)
     p.set_defaults(func=run)
 
 
@@ -31,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_format(args.out)
     check_destination(args.out, Overwrite.REPLACE, flag="--out")
     hand = load_hand_arg(args.hand)
-    motion = load_motion(args.gesture, hand)
+    motion = load_motion(args.gesture, hand, ignore_missing=args.ignore_missing)
     print_warnings(motion.warnings)
     rendered = render(motion, Pose(hand, motion.given), rate=args.rate)
     try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from controller.commands._flags import add_ignore_missing
 from controller.errors import UserError
 
 
@@ -16,8 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hand", metavar="HAND", help="hand config (default: configs/hand.yaml)")
     p.add_argument("--rate", metavar="HZ", type=float, default=100.0, help="samples per second (default 100)")
     p.add_argument("--out", metavar="FILE.csv", help="write here instead of standard output")
-    p.add_argument("--ignore-missing", action="store_true",
-                   help="skip the channels the hand does not have (default: one error naming the channel)")
+    add_ignore_missing(p)
     p.add_argument("--video", metavar="FILE.mp4|.gif",
                    help="draw the hand instead, offscreen, into a video (the [video] extra; --rate is its fps)")
     p.add_argument("--size", metavar="WxH", default="640x480", help="with --video: frame size (default 640x480)")

@@ -11,6 +11,7 @@ import argparse
 import math
 import os
 
+from controller.commands._flags import add_ignore_missing
 from controller.errors import UserError
 
 
@@ -33,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--render", metavar="FILE.csv", help="write the render CSV (t, <channel>.u, <channel>.deg)")
     p.add_argument("--rate", metavar="HZ", type=float, default=100.0, help="render rate for --render (default 100)")
     p.add_argument("--list", action="store_true", help="list the gesture library and exit")
+    add_ignore_missing(p)
     p.add_argument("--force", action="store_true", help="replace --out if it exists (it is refused otherwise; "
                                                         "--render is always replaced, and said so)")
     p.set_defaults(func=run)
@@ -63,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     from controller.commands._validation import print_warnings
     from controller.formats.safe_write import AtomicFile, Overwrite, check_destination, write_text
     from controller.model.handfile import load_hand_arg
+    from controller.motion.gesture import ignoring_missing
     from controller.motion.sequence import sequence_from_names, sequence_yaml, split_names
     from controller.motion.transitions import TimeScaling, TransitionSettings
 
@@ -84,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
         check_destination(args.render, Overwrite.REPLACE, flag="--render")
     hand = load_hand_arg(args.hand)
     library = os.path.abspath(args.library) if args.library else None
-    motion = sequence_from_names(names, hand, hold=args.hold, transition=settings, library=library, end=args.end)
+    with ignoring_missing(args.ignore_missing):
+        motion = sequence_from_names(names, hand, hold=args.hold, transition=settings, library=library, end=args.end)
 
     print_warnings(motion.warnings)
     print(f"sequence {motion.name}: {len(names)} gesture(s), {motion.duration:.2f} s")

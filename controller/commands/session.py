@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from controller.commands._flags import add_ignore_missing
 from controller.errors import UserError
 
 DESCRIPTION = """\
@@ -55,6 +56,7 @@ def register(subparsers: Any) -> None:
                    help="servos on a bench, not strung with tendons: turn the slack (broken tendon) check off")
     p.add_argument("--sim-faults", metavar="SPEC",
                    help="built-in emulator only: inject faults, e.g. 'spasm:joint=index.pip,from=40,to=70,gain=20'")
+    add_ignore_missing(p)
     p.set_defaults(func=run)
 
 
@@ -72,4 +74,7 @@ def run(args: argparse.Namespace) -> int:
                           baud=args.baud, hand=args.hand, calibration=args.calibration, log_dir=args.log,
                           resume=args.resume, speed=args.speed, rate=args.rate, check=args.check,
                           sim_faults=args.sim_faults, keys=not args.no_keys, bench=args.bench)
-    return run_session(opts)
+    from controller.motion.gesture import ignoring_missing
+
+    with ignoring_missing(args.ignore_missing):   # the gesture blocks are loaded as the session is planned
+        return run_session(opts)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 
+from controller.commands._flags import add_ignore_missing
 from controller.errors import EXIT_INVALID, EXIT_OK
 
 
@@ -17,13 +18,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="rehab profile to check session scripts against (repeatable; profiles given as FILE "
                         "are paired with the sessions too)")
     p.add_argument("-q", "--quiet", action="store_true", help="print problems only (no warnings, no ok lines)")
+    add_ignore_missing(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from controller.commands._validation import print_warnings, validate_paths
+    from controller.motion.gesture import ignoring_missing
 
-    reports = validate_paths(args.files, args.hand, args.profile)
+    with ignoring_missing(args.ignore_missing):
+        reports = validate_paths(args.files, args.hand, args.profile)
     for report in reports:
         for problem in report.problems:
             print(problem)

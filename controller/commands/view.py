@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 
+from controller.commands._flags import add_ignore_missing
 from controller.errors import UserError
 
 
@@ -28,12 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="playback time scale (default 1)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     p.add_argument("--for", dest="for_s", type=float, metavar="SECONDS", help="stop after this long (default: Ctrl-C)")
+    add_ignore_missing(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from controller.commands._mjcf import describe_hand, hand_channels, parse_objects
     from controller.commands._scene import HandScene
+    from controller.commands._validation import print_warnings
     from controller.commands._viewer import Frame, HandViewer
     from controller.model.hand import load_hand
     from controller.model.pose import Pose
@@ -49,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--port must be 1..65535, got {args.port}")
     objects = parse_objects(args.object)
     hand = load_hand(args.hand)
-    motion = load_motion(args.gesture, hand)
+    motion = load_motion(args.gesture, hand, ignore_missing=args.ignore_missing)
+    print_warnings(motion.warnings)
     pose = Pose(hand, motion.given)
     rendered = render(motion, pose, rate=args.fps)
     channels = hand_channels(hand)

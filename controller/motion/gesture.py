@@ -113,6 +113,11 @@ class Gesture:
 _IGNORE_MISSING: contextvars.ContextVar[bool] = contextvars.ContextVar("ignore_missing", default=False)
 
 
+def ignoring_missing_now() -> bool:
+    """Whether the gestures loaded here skip the channels the hand lacks."""
+    return _IGNORE_MISSING.get()
+
+
 @contextlib.contextmanager
 def ignoring_missing(on: bool = True) -> Iterator[None]:
     """Within the block, gestures skip the channels the hand lacks (with a warning) instead of failing."""

@@ -56,9 +56,10 @@ def motion_from_data(data: Any, source: str, hand: Any) -> Motion:
 
 def load_motion(path: str | os.PathLike[str], hand: Any, ignore_missing: bool = False) -> Motion:
     """Load a gesture or sequence file; ``UserError`` (FILE:LINE) on bad input. ``ignore_missing``:
-    channels the hand lacks are skipped with a warning (else one error naming the channel)."""
-    from controller.motion.gesture import ignoring_missing
+    channels the hand lacks are skipped with a warning (else one error naming the channel); False
+    keeps what an enclosing ``ignoring_missing()`` says (a sequence's steps load inside its command's)."""
+    from controller.motion.gesture import ignoring_missing, ignoring_missing_now
 
     source = os.fspath(path)
-    with ignoring_missing(ignore_missing):
+    with ignoring_missing(ignore_missing or ignoring_missing_now()):
         return motion_from_data(load_file(source), source, hand)
