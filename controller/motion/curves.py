@@ -585,7 +585,7 @@ def _hermite(s, h, y0, y1, m0, m1):
 class Track:
     """One channel's segments laid end to end, from local time 0 to ``end``; holds its end value after."""
 
-    __slots__ = ("_starts", "end", "end_value", "segments", "start_value", "starts")
+    __slots__ = ("_spans", "_starts", "end", "end_value", "segments", "span", "start_value", "starts")
 
     def __init__(self, segments: Sequence[Segment]) -> None:
         if not segments:
@@ -599,14 +599,23 @@ class Track:
         self.end = starts[-1] + self.segments[-1].duration
         self.start_value = self.segments[0].start_value
         self.end_value = self.segments[-1].end_value
+        # (start, next start, segment.at) per segment: the realtime tick's time moves forward, so the
+        # segment of the last call is tried first and the bisection only runs when t leaves it
+        bounds = [*starts[1:], self.end]
+        self._spans = [(a, b, seg.at) for a, b, seg in zip(starts, bounds, self.segments, strict=True)]
+        self.span = self._spans[0]       # (start, next start, at) of the last call's segment
 
     def at(self, t: float) -> float:
+        lo, hi, seg_at = self.span
+        if lo < t < hi or (t == lo and 0.0 < lo < hi):   # the same segment bisect_right would pick
+            return seg_at(t - lo)
         if t >= self.end:
             return self.end_value
         if t <= 0.0:
             return self.start_value
         i = bisect_right(self.starts, t) - 1
-        return self.segments[i].at(t - self.starts[i])
+        self.span = span = self._spans[i]
+        return span[2](t - span[0])
 
     def many(self, t: np.ndarray, ascending: bool = False) -> np.ndarray:
         """Vectorized :meth:`at` over a 1-D array; ``ascending=True`` promises ``t`` is sorted (faster)."""
