@@ -59,7 +59,7 @@ def test_feedback_inverts_the_flexor_pairs_and_the_pip_dip_servos(fractions: lis
 
 def test_play_on_the_emulated_hopejr_tracks_the_render(tmp_path: Path) -> None:
     """16 SCS0009 servos on firmware_sim's Feetech bus: the flexor pairs and pip+dip servos follow."""
-    from test_hands_orca_emulator import aligned_error
+    from tracking import aligned_error
 
     from controller.cli import main
     from firmware_sim import Emulator
@@ -69,9 +69,9 @@ def test_play_on_the_emulated_hopejr_tracks_the_render(tmp_path: Path) -> None:
     trace = tmp_path / "trace.csv"
     with Emulator(protocol="feetech", hand=HOPEJR, trace=trace) as emu:
         assert main(["play", str(gesture), "--port", emu.port, "--hand", str(HOPEJR), "--speed", "0.5"]) == 0
-    eps, moving = aligned_error(trace, gesture, setup, 0.5)
-    print(f"hopejr v: eq. (9) error {eps:.3%} over {moving} joints")
-    assert moving >= 8 and eps < 0.03
+    eps, moving = aligned_error(trace, gesture, setup.hand, 0.5)
+    print(f"hopejr v: eq. (9) error {eps:.3%} over {len(moving)} joints")
+    assert len(moving) >= 8 and eps < 0.03
 
 
 def test_shipped_motions_load_on_hopejr_except_the_thumb_abduction_ones() -> None:

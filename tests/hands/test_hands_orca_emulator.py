@@ -8,11 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tracking import aligned_error
 
 from controller.cli import main
-from controller.model.pose import Pose
-from controller.motion.load import load_motion
-from controller.motion.render import render
 from controller.play.config import load_play_setup
 from firmware_sim import Emulator
 
@@ -29,33 +27,6 @@ def _csv(path: Path) -> tuple[list[str], np.ndarray]:
     return rows[0], np.array([[float(x) if x else np.nan for x in r] for r in rows[1:]])
 
 
-def eq9(measured: np.ndarray, reference: np.ndarray, floor: float = 5.0) -> float:
-    keep = np.abs(measured) > floor
-    return float(np.mean(np.abs(measured[keep] - reference[keep]) / np.abs(measured[keep])))
-
-
-def aligned_error(trace: Path, gesture: Path, setup, speed: float) -> tuple[float, int]:
-    header, data = _csv(trace)
-    hand = setup.hand
-    t = data[:, 0]
-    theta = data[:, [header.index(f"{c}.deg") for c in hand.channels]]
-    motion = load_motion(gesture, hand)
-    ref = render(motion, Pose(hand, motion.given), rate=1000.0)
-    moving = [j for j in range(len(hand.channels)) if np.ptp(ref.theta[:, j]) > 10.0]
-    span = motion.duration / speed
-    best = None
-    for tau in np.arange(t[0], t[-1] - span, 0.005):
-        sel = (t >= tau) & (t <= tau + span)
-        tr = (t[sel] - tau) * speed
-        err = sum(np.abs(theta[sel, j] - np.interp(tr, ref.t, ref.theta[:, j])).mean() for j in moving)
-        if best is None or err < best[0]:
-            best = (err, sel, tr)
-    _, sel, tr = best
-    measured = np.concatenate([theta[sel, j] for j in moving])
-    reference = np.concatenate([np.interp(tr, ref.t, ref.theta[:, j]) for j in moving])
-    return eq9(measured, reference), len(moving)
-
-
 @pytest.mark.parametrize("gesture", GESTURES, ids=[g.stem for g in GESTURES])
 @pytest.mark.parametrize("hand", HANDS, ids=[h.stem for h in HANDS])
 def test_play_on_the_emulated_orca_tracks_the_render(tmp_path: Path, hand: Path, gesture: Path) -> None:
@@ -67,9 +38,9 @@ def test_play_on_the_emulated_orca_tracks_the_render(tmp_path: Path, hand: Path,
                      "--stats", str(stats), "--speed", str(SPEED)])
         assert code == 0
         assert all(emu.servo(sid)["torque_enable"] == 0 for sid in range(1, 18))   # 17 servos, limp at the end
-    eps, moving = aligned_error(trace, gesture, setup, SPEED)
-    print(f"{hand.stem} {gesture.stem}: eq. (9) error {eps:.3%} over {moving} joints")
-    assert moving >= 4 and eps < 0.03, f"eq. (9) error {eps:.3%}"
+    eps, moving = aligned_error(trace, gesture, setup.hand, SPEED)
+    print(f"{hand.stem} {gesture.stem}: eq. (9) error {eps:.3%} over {len(moving)} joints")
+    assert len(moving) >= 4 and eps < 0.03, f"eq. (9) error {eps:.3%}"
     header, rows = _csv(record)
     for i, sid in enumerate(setup.mapping.ids):
         goals = rows[:, header.index(f"servo{sid}.goal")]

@@ -6,10 +6,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 from play_fakes import GESTURES, ROOT, variant_hand
+from signalling import signal_once_moving
 
 from controller.cli import main
 from firmware_sim import Emulator
@@ -83,20 +83,7 @@ def test_signal_ramps_to_rest_then_torque_off(tmp_path, sig, code, word):
     with Emulator(protocol="dynamixel", hand=hand) as emu:
         stats = tmp_path / "stats.json"
         proc = _play_subprocess(emu.port, hand, "--stats", str(stats))
-        try:
-            deadline = time.monotonic() + 20
-            while emu.joint_angles()["little.mcp"] < 30.0:    # the motion is under way
-                assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-                time.sleep(0.05)
-            proc.send_signal(sig)
-            _out, err = proc.communicate(timeout=30)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        time.sleep(0.1)
-        angles = emu.joint_angles()
-        torque = [emu.servo(i)["torque_enable"] for i in range(1, 16)]
+        angles, torque, err = signal_once_moving(proc, emu, sig)
     assert proc.returncode == code, err
     assert f"handctl: {word}:" in err and "torque_off" in err and "Traceback" not in err
     assert torque == [0] * 15

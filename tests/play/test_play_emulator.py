@@ -12,44 +12,17 @@ import time
 import numpy as np
 import pytest
 from play_fakes import GESTURES, HAND, HAND_FEETECH, eq9_error, read_csv_columns, variant_hand
+from tracking import aligned_error
 
 from controller.cli import main
 from controller.model.hand import load_hand
 from controller.model.pose import Pose
 from controller.motion.load import load_motion
-from controller.motion.render import render
 from controller.names import CHANNELS
 from controller.play.config import load_play_setup
 from firmware_sim import Emulator
 
 PROTOCOLS = [("dynamixel", HAND), ("feetech", HAND_FEETECH)]
-
-
-def trace_angles(path):
-    header, rows = read_csv_columns(path)
-    data = np.array([[float(x) for x in r] for r in rows])
-    cols = [header.index(f"{c}.deg") for c in CHANNELS]
-    return data[:, 0], data[:, cols]
-
-
-def aligned_error(trace_t, trace_theta, gesture, hand_path, speed):
-    """Best time offset of the render against the trace, and eq. (9) ε of the moving joints there."""
-    hand = load_hand(hand_path)
-    motion = load_motion(gesture, hand)
-    ref = render(motion, Pose(hand, motion.given), rate=1000.0)
-    moving = [j for j in range(15) if np.ptp(ref.theta[:, j]) > 10.0]
-    span = motion.duration / speed
-    best = None
-    for tau in np.arange(trace_t[0], trace_t[-1] - span, 0.005):
-        sel = (trace_t >= tau) & (trace_t <= tau + span)
-        tr = (trace_t[sel] - tau) * speed
-        err = sum(np.abs(trace_theta[sel, j] - np.interp(tr, ref.t, ref.theta[:, j])).mean() for j in moving)
-        if best is None or err < best[0]:
-            best = (err, tau, sel, tr)
-    _, tau, sel, tr = best
-    measured = np.concatenate([trace_theta[sel, j] for j in moving])
-    reference = np.concatenate([np.interp(tr, ref.t, ref.theta[:, j]) for j in moving])
-    return eq9_error(measured, reference), moving
 
 
 @pytest.mark.parametrize("protocol, hand", PROTOCOLS, ids=[p for p, _ in PROTOCOLS])
@@ -64,8 +37,7 @@ def test_play_follows_the_render(tmp_path, protocol, hand):
         assert code == 0
         torque = [emu.servo(i)["torque_enable"] for i in range(1, 16)]
     assert torque == [0] * 15
-    t, theta = trace_angles(trace)
-    eps, moving = aligned_error(t, theta, GESTURES / "three.yaml", hand, speed)
+    eps, moving = aligned_error(trace, GESTURES / "three.yaml", load_hand(hand), speed)
     assert len(moving) >= 5          # thumb and little flex in "three"
     print(f"{protocol}: eq. (9) error {eps:.3%} over {len(moving)} joints")
     assert eps < 0.03, f"eq. (9) error {eps:.3%}"

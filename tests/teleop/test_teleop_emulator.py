@@ -11,11 +11,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from signalling import signal_once_moving
 from skeleton import forward
 from teleop_clips import HAND, ROOT, gesture_clip, write_jsonl
 
@@ -110,19 +110,7 @@ def test_a_signal_ends_teleop_with_the_ramp_to_rest_and_torque_off(tmp_path: Pat
         proc = subprocess.Popen([sys.executable, "-m", "controller", "teleop", str(clip), "--port", emu.port,
                                  "--hand", str(hand)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
-        try:
-            while emu.joint_angles()["little.mcp"] < 57.0:       # past the startup ramp: following the clip
-                assert proc.poll() is None, proc.communicate()
-                time.sleep(0.05)
-            proc.send_signal(sig)
-            _, err = proc.communicate(timeout=60)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        time.sleep(0.1)
-        angles = emu.joint_angles()
-        torque = [emu.servo(i)["torque_enable"] for i in range(1, 16)]
+        angles, torque, err = signal_once_moving(proc, emu, sig, past_deg=57.0)   # past the startup ramp
     assert proc.returncode == code, err
     assert f"handctl: {word}:" in err and "torque_off" in err and "Traceback" not in err
     assert "handctl: teleop: frame→wire" in err
