@@ -27,9 +27,26 @@ def _csv(path: Path) -> tuple[list[str], np.ndarray]:
     return rows[0], np.array([[float(x) if x else np.nan for x in r] for r in rows[1:]])
 
 
-@pytest.mark.parametrize("gesture", GESTURES, ids=[g.stem for g in GESTURES])
-@pytest.mark.parametrize("hand", HANDS, ids=[h.stem for h in HANDS])
-def test_play_on_the_emulated_orca_tracks_the_render(tmp_path: Path, hand: Path, gesture: Path) -> None:
+def _shipped_for(hand: Path) -> list[Path]:
+    """Every shipped gesture the hand can form (those naming a channel it lacks are refused, tested
+    elsewhere), apart from the three of the fast test; on the left hand (a mirror of the right: the
+    same servos and routing) only those that spread the fingers, where the side changes the signs."""
+    from controller.errors import UserError
+    from controller.motion.load import load_motion
+
+    model = load_play_setup(hand).hand
+    out = []
+    for path in sorted((ROOT / "gestures").rglob("*.yaml")):
+        try:
+            load_motion(path, model)
+        except UserError:
+            continue
+        if path not in GESTURES and (hand == HANDS[0] or path.parent.name == "abduction"):
+            out.append(path)
+    return out
+
+
+def _plays_and_tracks(tmp_path: Path, hand: Path, gesture: Path, min_moving: int) -> None:
     setup = load_play_setup(hand)
     trace, record, stats = tmp_path / "trace.csv", tmp_path / "record.csv", tmp_path / "stats.json"
     # at half speed: the tracking is the hand's, not a loaded machine's missed deadlines
@@ -40,12 +57,26 @@ def test_play_on_the_emulated_orca_tracks_the_render(tmp_path: Path, hand: Path,
         assert all(emu.servo(sid)["torque_enable"] == 0 for sid in range(1, 18))   # 17 servos, limp at the end
     eps, moving = aligned_error(trace, gesture, setup.hand, SPEED)
     print(f"{hand.stem} {gesture.stem}: eq. (9) error {eps:.3%} over {len(moving)} joints")
-    assert len(moving) >= 4 and eps < 0.03, f"eq. (9) error {eps:.3%}"
+    assert len(moving) >= min_moving and eps < 0.03, f"eq. (9) error {eps:.3%}"
     header, rows = _csv(record)
     for i, sid in enumerate(setup.mapping.ids):
         goals = rows[:, header.index(f"servo{sid}.goal")]
         assert (goals >= setup.mapping.min_ticks[i]).all() and (goals <= setup.mapping.max_ticks[i]).all()
     assert json.loads(stats.read_text())["stop_reason"] == "finished"
+
+
+@pytest.mark.parametrize("gesture", GESTURES, ids=[g.stem for g in GESTURES])
+@pytest.mark.parametrize("hand", HANDS, ids=[h.stem for h in HANDS])
+def test_play_on_the_emulated_orca_tracks_the_render(tmp_path: Path, hand: Path, gesture: Path) -> None:
+    _plays_and_tracks(tmp_path, hand, gesture, min_moving=4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("hand, gesture", [(h, g) for h in HANDS for g in _shipped_for(h)],
+                         ids=[f"{h.stem}-{g.stem}" for h in HANDS for g in _shipped_for(h)])
+def test_every_shipped_gesture_plays_and_tracks_on_the_emulated_orca(tmp_path: Path, hand: Path,
+                                                                     gesture: Path) -> None:
+    _plays_and_tracks(tmp_path, hand, gesture, min_moving=1)
 
 
 def test_pose_holds_on_the_emulated_orca(capsys) -> None:
