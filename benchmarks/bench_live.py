@@ -142,11 +142,6 @@ def serve_child(rate: float, endpoint: str, tap_path: str, rt: bool) -> None:
     sys.setswitchinterval(0.0002)
     hand = HandProcess({"rate_hz": rate, "wrap_bus": GoalTap(tap_path), "rt": rt}, 50.0)
     hand.start()
-    if rt:   # as serve --rt: before Zenoh starts its threads, which inherit it
-        from controller.live.rt import serving_priority
-        from controller.play.loop import LoopConfig
-
-        serving_priority(LoopConfig().rt_priority, None)
     session: Any = open_session(listen=[endpoint])
     server = Server(hand, ServeOptions(name="bench", listen=(endpoint,), watchdog_s=0.0, max_age_s=1.0), session)
     server.start()

@@ -126,13 +126,9 @@ def _serve(args: argparse.Namespace, endings: Any) -> int:
                         "calibration": args.calibration, "feedback_every": args.feedback_every,
                         "record": args.record, "force": args.force,
                         "sim_faults": args.sim_faults, "rt": args.rt, "cpu": args.cpu}, options.state_hz)
-    hand.start()
-    if args.rt:   # the loop runs at SCHED_FIFO on its CPU (LoopConfig); this process below it, elsewhere
-        from controller.live.rt import serving_priority
-        from controller.play.loop import LoopConfig
-
-        for note in serving_priority(LoopConfig().rt_priority, args.cpu):
-            print(f"handctl: note: {note}", file=sys.stderr)
+    hand.start()    # with --rt this process then runs below the loop, off its CPU (HandProcess.start)
+    for note in hand.notes:
+        print(f"handctl: note: {note}", file=sys.stderr)
     ending: list[Ending] = []
     server = None
     try:

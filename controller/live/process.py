@@ -22,9 +22,9 @@ from typing import Any
 
 from controller.errors import BusFault
 from controller.live import checks
-from controller.live.rt import helper_priority
+from controller.live.rt import helper_priority, serving_priority
 from controller.live.state import HandState
-from controller.play.loop import LoopResult
+from controller.play.loop import LoopConfig, LoopResult
 
 CHILD_SWITCH_INTERVAL_S = 0.0002
 
@@ -38,6 +38,7 @@ class HandProcess:
         self._proc = ctx.Process(target=_child_main, args=(child, dict(options), state_hz), name="handctl-loop",
                                  daemon=False)
         self._child_conn = child
+        self._options = dict(options)
         self._send_lock = threading.Lock()
         self._latest: HandState | None = None
         self._playing = False
@@ -54,11 +55,17 @@ class HandProcess:
         self.stop_ramp_s = 1.0
         self._info: dict[str, Any] = {}
         self._model: Any = None
+        self.notes: list[str] = []     # what ``rt`` could not get for this process (said by the caller)
         self._reader = threading.Thread(target=self._read, name="handctl-serve-pipe", daemon=True)
 
     # -- starting and the pipe -------------------------------------------------------------------
     def start(self) -> None:
-        """Start the child and wait until its loop runs; its start-up error is raised here."""
+        """Start the child and wait until its loop runs; its start-up error is raised here.
+
+        With ``rt`` this process then takes its serving priority (``serving_priority``) before the
+        pipe's reader starts, so the reader inherits it: at normal priority it could be preempted
+        while it holds the GIL unpickling a state, and a command arriving in a Zenoh thread (at
+        realtime priority) would wait for the GIL a whole time slice."""
         self._proc.start()
         self._child_conn.close()
         try:
@@ -73,6 +80,8 @@ class HandProcess:
         self.channels = tuple(channels)
         self.what = str(self._info.get("bus", ""))
         self.rate_hz = float(self._info.get("rate_hz", 0.0))
+        if self._options.get("rt"):
+            self.notes = serving_priority(LoopConfig().rt_priority, self._options.get("cpu"))
         self._reader.start()
 
     def _read(self) -> None:
