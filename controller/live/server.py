@@ -158,27 +158,18 @@ class Server:
             size = len(sample.payload)
             payload = sample.payload.to_bytes() if size <= wire.MAX_PAYLOAD else b""
             cmd = wire.parse_play(payload, size)
-            if not self._fresh(cmd.t) or not self._admit(cmd.client):
+            if not self._fresh(cmd.t):
+                return
+            if cmd.gesture is not None:
+                self._check_gesture(cmd)   # before _admit: a bad gesture is malformed, never the hand's writer
+            if not self._admit(cmd.client):
                 return
             if cmd.stop:
                 self.hand.stop()
                 with self._lock:
                     self._motion = None
                 return
-            gesture = cmd.gesture or ""
-            try:
-                try:
-                    motion = self.hand.load_motion(gesture)
-                except (ValueError, UserError) as err:
-                    raise Rejected(Malformed.BAD_GESTURE, str(err)) from None
-                if getattr(motion, "loop", False) or not float(getattr(motion, "duration", 0.0)) < float("inf"):
-                    raise Rejected(Malformed.BAD_GESTURE, f"{gesture} loops forever; over the network only finite "
-                                                          f"motions play (the watchdog must be able to end them)")
-            except Rejected as err:
-                with self._lock:   # the client that asked learns why (Hand.connect raises it from play)
-                    self._rejected = {"client": cmd.client, "seq": cmd.seq, "reason": err.detail}
-                raise
-            self.hand.play(gesture, wait=False)
+            self.hand.play(cmd.gesture or "", wait=False)
             with self._lock:
                 self._motion = {"client": cmd.client, "seq": cmd.seq, "gesture": cmd.gesture, "done": False}
                 self._was_playing = True
@@ -186,6 +177,23 @@ class Server:
             self._malformed(err, self.keys.play)
         except (BusFault, RuntimeError):
             pass
+
+    def _check_gesture(self, cmd: wire.PlayCommand) -> None:
+        """A library gesture that exists and ends (the watchdog must be able to end it), else Rejected;
+        the client that asked learns why from the state (``Hand.connect`` raises it from ``play``)."""
+        gesture = cmd.gesture or ""
+        try:
+            try:
+                motion = self.hand.load_motion(gesture)
+            except (ValueError, UserError) as err:
+                raise Rejected(Malformed.BAD_GESTURE, str(err)) from None
+            if getattr(motion, "loop", False) or not float(getattr(motion, "duration", 0.0)) < float("inf"):
+                raise Rejected(Malformed.BAD_GESTURE, f"{gesture} loops forever; over the network only finite "
+                                                      f"motions play (the watchdog must be able to end them)")
+        except Rejected as err:
+            with self._lock:
+                self._rejected = {"client": cmd.client, "seq": cmd.seq, "reason": err.detail}
+            raise
 
     def _on_info(self, query: Any) -> None:
         info = dict(self.hand.info())

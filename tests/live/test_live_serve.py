@@ -179,15 +179,42 @@ def test_malformed_and_stale_commands_are_dropped_counted_and_said_once(tmp_path
             state = raw.states.wait_for(lambda s: s["extra"]["counts"]["malformed_total"] == 2 * len(MALFORMED) + 1
                                         and s["extra"]["counts"]["stale"] == 1)
             assert state["seq"] == 0 and state["commanded"]["index.mcp"] == 0.0   # nothing was applied
+            assert state["extra"]["writer"] is None    # not even the writer: an unknown gesture is malformed
             counts = state["extra"]["counts"]["malformed"]
             assert counts == {"too_large": 2, "not_json": 2, "not_object": 2, "unknown_field": 2,
                               "unknown_channel": 2, "bad_value": 6, "bad_gesture": 1}
+            flooded = _flood(raw, state)
             raw.pose.put(json.dumps({"joints": {"index.mcp": 33.0}, "t": time.time()}).encode())
-            raw.states.wait_for(lambda s: s["commanded"]["index.mcp"] == 33.0)   # and a good one still works
-        err = served.stderr
-        for kind in counts:
-            assert err.count(f"({kind}:") == 1, err
-        assert err.count("ms old") == 1
+            after = raw.states.wait_for(lambda s: s["commanded"]["index.mcp"] == 33.0)   # and a good one still works
+        stats = served.stats()
+    assert after["seq"] == 1 and after["extra"]["counts"]["accepted"] == 1 and stats["serve"]["accepted"] == 1
+    assert stats["serve"]["malformed_total"] == flooded["extra"]["counts"]["malformed_total"]
+    err = served.stderr
+    for kind in counts:
+        assert err.count(f"({kind}:") == 1, err        # said once per kind, the flood included
+    assert err.count("ms old") == 1
+
+
+def _flood(raw, before):
+    """The timing-free half of the flood check (the missed-deadline comparison is the slow test below
+    and ``benchmarks/bench_live.py``): 10,000 malformed messages, as fast as Zenoh takes them, are
+    every one refused and counted by kind, and none reaches the loop's process -- all through the
+    flood the loop writes the posture it had and applies no command. Returns the last state."""
+    bad = MALFORMED[:-1]            # the 10 MB one is measured unread; 10,000 of it would only be slow
+    want = dict(before["extra"]["counts"]["malformed"])
+    for i in range(10_000):
+        kind, payload = bad[i % len(bad)]
+        want[kind] += 1
+        raw.pose.put(payload)
+    total = before["extra"]["counts"]["malformed_total"] + 10_000
+    flooded = raw.states.wait_for(lambda s: s["extra"]["counts"]["malformed_total"] == total, timeout=60)
+    assert flooded["extra"]["counts"]["malformed"] == want
+    assert flooded["extra"]["counts"]["accepted"] == 0 and flooded["seq"] == 0      # nothing reached the loop
+    during = [s for s in raw.states.items if before["t"] <= s["t"] <= flooded["t"]]
+    assert len(during) >= 2
+    for s in during:
+        assert s["seq"] == 0 and s["goals"] == before["goals"] and s["fault"] is None
+    return flooded
 
 
 def _realtime(pid):
