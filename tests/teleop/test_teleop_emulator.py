@@ -40,12 +40,13 @@ def _record(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def test_teleop_replays_the_clip_through_the_chain_on_the_emulator(tmp_path: Path,
                                                                     capsys: pytest.CaptureFixture[str]) -> None:
     t, pts, theta = gesture_clip("three", 30.0, seed=6, noise_mm=0.5)
-    pts[20:23] = np.nan                                    # a short dropout: held, below --hold-ms
+    pts[20:23] = np.nan                                    # a short dropout (0.1 s): held, below --hold-ms
     clip_path = write_jsonl(tmp_path / "clip.jsonl", t, pts, "Right", world=True)
     record = tmp_path / "run.csv"
-    assert main(["teleop", str(clip_path), "--record", str(record)]) == 0
+    assert main(["teleop", str(clip_path), "--record", str(record), "--hold-ms", "180"]) == 0
     err = capsys.readouterr().err
     assert "teleop from" in err and "frame→wire p50" in err and "filter" in err
+    assert "; hold 180 ms)" in err                          # --hold-ms is taken (the source holds that long)
     assert "finished:" in err
 
     offline = process_clip(load_clip(clip_path), HAND, load_retarget(HAND))   # the causal chain, offline
