@@ -139,3 +139,36 @@ def test_a_hand_with_abduction_gets_the_measured_spread(tmp_path: Path) -> None:
     np.testing.assert_allclose(data[:, col["index.abd.deg"]], spread["index.abd"], atol=0.3)
     np.testing.assert_allclose(data[:, col["little.abd.deg"]], spread["little.abd"], atol=0.3)
     assert np.all(data[:, col["wrist.flex.deg"]] == 0.0)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mediapipe") is None or importlib.util.find_spec("cv2") is None,
+                    reason="the [camera] extra (mediapipe, OpenCV) is not installed")
+def test_a_video_file_goes_through_opencv_to_mediapipes_landmarker(tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """As far as the video path goes without MediaPipe's model file (it cannot ship, and none is here):
+    OpenCV opens a small synthetic video, MediaPipe is asked to load the model, and a file that is
+    not a model, or a video OpenCV cannot read, is one line and exit 1."""
+    import cv2
+
+    video = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (64, 48))
+    for k in range(10):
+        image = np.zeros((48, 64, 3), np.uint8)
+        cv2.circle(image, (10 + 4 * k, 24), 6, (160, 180, 200), -1)
+        writer.write(image)
+    writer.release()
+    capture = cv2.VideoCapture(str(video))
+    assert capture.isOpened() and capture.read()[0]
+    capture.release()
+    model = tmp_path / "hand_landmarker.task"
+    model.write_bytes(b"not a model")
+    out = tmp_path / "r.csv"
+    assert main(["capture", str(video), "--model", str(model), "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"--model {model}: MediaPipe cannot load it" in err, err
+    unreadable = tmp_path / "hand.mp4"
+    unreadable.write_bytes(b"\0" * 16)
+    assert main(["capture", str(unreadable), "--model", str(model), "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"cannot open video {unreadable}" in err, err
+    assert not out.exists()
