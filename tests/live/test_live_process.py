@@ -1,0 +1,39 @@
+"""``HandProcess`` (the loop of ``handctl serve`` in a process of its own) on the built-in emulator."""
+from __future__ import annotations
+
+import contextlib
+import os
+
+import pytest
+
+from controller.live.process import HandProcess
+
+
+def _fifo_permitted() -> bool:
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, *old)
+    except (AttributeError, PermissionError, OSError):
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _fifo_permitted(), reason="SCHED_FIFO is not permitted here")
+def test_with_rt_the_pipe_reader_runs_at_the_serving_priority() -> None:
+    # The reader unpickles the loop's states while holding the GIL; at normal priority it can be
+    # preempted there, and a command's Zenoh thread (at the serving priority) waits for the GIL.
+    policy, param, cpus = os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0)
+    hand = HandProcess({"rt": True}, 50.0)
+    try:
+        hand.start()
+        reader = hand._reader.native_id
+        assert reader is not None
+        assert os.sched_getscheduler(reader) == os.SCHED_FIFO, getattr(hand, "notes", None)
+        assert os.sched_getparam(reader).sched_priority == os.sched_getparam(0).sched_priority
+        assert os.sched_getaffinity(reader) == os.sched_getaffinity(0)
+    finally:
+        with contextlib.suppress(BaseException):
+            hand.close()
+        os.sched_setscheduler(0, policy, param)     # the test's own thread took the serving priority
+        os.sched_setaffinity(0, cpus)
