@@ -24,19 +24,23 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 from controller.names import CHANNEL_INDEX
+from controller.rehab.events import Event, SessionEnd, Where
+from controller.rehab.events import Rep as RepEvent
 from controller.rehab.limits import Limiter
 from controller.rehab.planner import Hold, Move, Plan, Play, Rep, Step
 from controller.rehab.trajectory import interpolate, move_duration, progress
+
+if TYPE_CHECKING:
+    from controller.play.source import Feedback
 
 TRACE_PERIOD_S = 0.1
 TRACE_FLUSH_S = 1.0      # a trace event (10 samples) per second: small writes, at most 1 s lost on a kill
 CONFIRM_SAMPLES = 2      # load above threshold on this many feedback samples in a row → reversal
 ENDPOINT_TOL_DEG = 1e-6
 
-Event = dict[str, Any]
 
 
 class Controls:
@@ -179,13 +183,13 @@ class SessionSource:
         self.end_reason = reason
         if self.stats is not None and self.current_rep is not None:
             self._emit_rep(self.current_rep, completed=False, reason=reason)
-        event: Event = {"event": "session_end", "reason": reason, "reps_completed": self.reps_done,
+        event: SessionEnd = {"event": "session_end", "reason": reason, "reps_completed": self.reps_done,
                         "next_rep": self.rep_i, "session_s": _r(self.session_s + self.elapsed_offset)}
         if detail:
             event["detail"] = detail
         self._send(event)
 
-    def target(self, t: float, feedback: Any) -> list[float] | None:
+    def target(self, t: float, feedback: Feedback | None) -> list[float] | None:
         dt = 0.0 if self.last_t is None else max(0.0, t - self.last_t)
         self.last_t = t
         self.tick_dt = dt if not self.paused else 0.0
@@ -354,7 +358,7 @@ class SessionSource:
                 self._emit_rep(self.current_rep, completed=False, reason="stopped")
             self._end("stopped")
 
-    def _where(self) -> Event:
+    def _where(self) -> Where:
         rep = self.current_rep
         if rep is None:
             return {}
@@ -374,7 +378,7 @@ class SessionSource:
             else:
                 stats.motion_s += dt
 
-    def _observe(self, fb: Any) -> None:
+    def _observe(self, fb: Feedback) -> None:
         self._faults(fb)
         rep = self.current_rep
         stats = self.stats
@@ -420,7 +424,7 @@ class SessionSource:
                     "load": stats.trace_load, "deg": stats.trace_deg})
         stats.trace_t, stats.trace_load, stats.trace_deg = [], {}, {}
 
-    def _faults(self, fb: Any) -> None:
+    def _faults(self, fb: Feedback) -> None:
         for sid, names in (fb.errors or {}).items():
             names = tuple(names or ())
             if names != self.fault_seen.get(sid, ()):
@@ -432,7 +436,7 @@ class SessionSource:
                     self._send({"event": "fault", "servo": sid, "errors": list(names),
                                 "session_s": _r(self.session_s + self.elapsed_offset), **self._where()})
 
-    def _check_load(self, fb: Any) -> None:
+    def _check_load(self, fb: Feedback) -> None:
         policy = self.reversal
         if policy is None or self.paused or self.ending is not None or self.step_i >= len(self.steps):
             return
@@ -452,7 +456,7 @@ class SessionSource:
                 self._reverse(sid, float(load), limit, fb)
                 return
 
-    def _reverse(self, sid: int, load: float, limit: float, fb: Any) -> None:
+    def _reverse(self, sid: int, load: float, limit: float, fb: Feedback) -> None:
         policy = self.reversal
         assert policy is not None and self.stats is not None
         rep = self.current_rep
@@ -502,18 +506,21 @@ class SessionSource:
         self._flush_trace(rep, stats)
         self.stats = None
         rom = {c: [_r(stats.lo[c], 1), _r(stats.hi[c], 1)] for c in rep.joints if c in stats.lo}
-        event: Event = {
+        event: RepEvent = {
             "event": "rep", "rep_index": rep.index, "block": rep.block, "block_name": rep.block_name,
             "set": rep.set, "rep": rep.rep, "completed": completed,
             "t_start": _r(stats.started_s + self.elapsed_offset), "t_end": _r(self.session_s + self.elapsed_offset),
             "rom_fraction": _r(rep.rom_fraction, 3),
-            ("time_scale" if self.block_kinds.get(rep.block) == "gesture" else "speed_dps"): _r(rep.speed_dps, 3),
             "target_deg": {c: [_r(a, 1), _r(b, 1)] for c, (a, b) in rep.targets_deg.items()},
             "rom_deg": rom,
             "peak_load": {c: _r(v, 3) for c, v in sorted(stats.peak_load.items())},
             "reversals": stats.reversals, "pauses": stats.pauses, "faults": stats.faults,
             "motion_s": _r(stats.motion_s), "hold_s": _r(stats.hold_s), "rest_s": _r(stats.rest_s),
         }
+        if self.block_kinds.get(rep.block) == "gesture":
+            event["time_scale"] = _r(rep.speed_dps, 3)
+        else:
+            event["speed_dps"] = _r(rep.speed_dps, 3)
         if reason:
             event["reason"] = reason
         self._send(event)
