@@ -90,6 +90,10 @@ def _check_flags(args: argparse.Namespace) -> None:
     for flag, path in (("--record", args.record), ("--stats", args.stats)):
         if path:
             check_destination(path, Overwrite.REFUSE, args.force, flag)
+    if args.record:
+        from controller.play.recorder import events_path
+
+        check_destination(events_path(args.record), Overwrite.REFUSE, args.force, "--record (its events file)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -129,6 +133,9 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
                         rt=args.rt, cpu=args.cpu, handle_signals=False)   # signals: `endings` below
     clock = VirtualClock() if args.dry_run else None
     recorder = _open_recorder(args.record, setup, args.force) if args.record else None
+    policy = setup.safety_policy()
+    if recorder is not None:
+        recorder.watch(policy.backoff_log, args.force)
     status = None if args.dry_run else StatusLine.for_stream(sys.stderr)
     result = None
     try:
@@ -136,7 +143,7 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
                         sim_faults=args.sim_faults, clock=clock) as (bus, what):
             print(f"handctl: playing {motion.name} ({source.total:g} s) at {config.rate_hz:g} Hz on {what}",
                   file=sys.stderr)
-            loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=setup.safety_policy(),
+            loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy,
                                 recorder=recorder, status=status, clock=clock)
             nominal = setup.nominal_note(args.port)
             if nominal:
@@ -155,7 +162,7 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
             view[1].close()
             view[0].close()
         if result is not None:
-            _report(result, args.stats, args.force)
+            _report(result, args.stats, args.force, policy.backoff_log.summary())
     return result.exit_code
 
 
@@ -184,9 +191,12 @@ def _open_recorder(path: str, setup: Any, force: bool) -> Any:
         raise UserError(f"--record: cannot write {path}: {err.strerror}") from None
 
 
-def _report(result: Any, stats_path: str | None, force: bool = False) -> None:
+def _report(result: Any, stats_path: str | None, force: bool = False, backoff: str | None = None) -> None:
+    """The notes and the end line; ``backoff``: the load back-off's summary, said as one more note
+    (and added to the stats' notes) when it released during the run."""
     s = result.stats
-    for note in result.notes:
+    notes = [*result.notes, *([backoff] if backoff else [])]
+    for note in notes:
         print(f"handctl: note: {note}", file=sys.stderr)
     line = (f"handctl: {result.stop_reason}: {s['ticks']} ticks at {s['achieved_hz']:.1f} Hz "
             f"(target {s['target_hz']:g}), {s['missed_deadlines']} missed deadlines, "
@@ -195,4 +205,5 @@ def _report(result: Any, stats_path: str | None, force: bool = False) -> None:
     if stats_path:
         from controller.formats.safe_write import Overwrite, write_text
 
-        write_text(stats_path, json.dumps(s, indent=2) + "\n", Overwrite.REFUSE, force, "--stats")
+        doc = {**s, "notes": [*s.get("notes", []), *([backoff] if backoff else [])]}
+        write_text(stats_path, json.dumps(doc, indent=2) + "\n", Overwrite.REFUSE, force, "--stats")

@@ -152,6 +152,7 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], endings: An
     config = LoopConfig(rate_hz=setup.bus.rate_hz, feedback_every=setup.bus.feedback_every, handle_signals=False)
     clock = VirtualClock() if args.dry_run else None
     status = None if args.dry_run else StatusLine.for_stream(sys.stderr)
+    policy = setup.safety_policy()
     result = None
     out = sys.stderr if args.goals_json == "-" else None
     try:
@@ -159,8 +160,7 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], endings: An
                         clock=clock, out=out) as (bus, what):
             hold = "until Ctrl-C" if args.hold is None else f"for {args.hold:g} s"
             print(f"handctl: holding the posture {hold} at {config.rate_hz:g} Hz on {what}", file=sys.stderr)
-            loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=setup.safety_policy(), status=status,
-                                clock=clock)
+            loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy, status=status, clock=clock)
             nominal = setup.nominal_note(args.port)
             if nominal:
                 print(f"handctl: note: {nominal}", file=sys.stderr)
@@ -173,5 +173,5 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], endings: An
                     raise
     finally:
         if result is not None:
-            _report(result, None)
+            _report(result, None, backoff=policy.backoff_log.summary())
     return result.exit_code

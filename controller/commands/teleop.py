@@ -166,6 +166,7 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
     status = TeleopStatus(sys.stderr) if sys.stderr.isatty() else None     # a terminal only, as play's
     if status is not None:
         status.source = source
+    policy = setup.safety_policy()
     result = None
     what_in = f"camera {where}" if kind == "camera" else str(where)
     try:
@@ -176,8 +177,7 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
                     if p.enabled else "no filter")
             print(f"handctl: teleop from {what_in} at {config.rate_hz:g} Hz on {what} ({filt}; hold "
                   f"{1e3 * settings.hold_s:g} ms)", file=sys.stderr)
-            loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=setup.safety_policy(),
-                                recorder=recorder, status=status)
+            loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy, recorder=recorder, status=status)
             nominal = setup.nominal_note(args.port)
             if nominal:
                 print(f"handctl: note: {nominal}", file=sys.stderr)
@@ -195,7 +195,7 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
         if result is not None:
             print(f"handctl: teleop: {teleop_numbers(source)}; {pipeline.dropouts} frame(s) without a hand, "
                   f"{pipeline.rejected} below score {settings.min_score:g}", file=sys.stderr)
-            _report(result, None)
+            _report(result, None, backoff=policy.backoff_log.summary())
     return result.exit_code
 
 

@@ -9,6 +9,10 @@ loop has slack before its next deadline (``drain``) and at the end (``close``).
 
 The file is created at its name with ``O_CREAT|O_EXCL|O_NOFOLLOW`` (``safe_write.create_exclusive``):
 never through a link, an existing file only with ``force``; a killed run leaves its rows so far.
+
+``watch(backoff_log)`` (play) adds ``FILE.events.csv`` beside it, created the same way: one row per
+load back-off start and end (``t,servo,event,load,threshold``; ``t`` the tick the loop recorded
+next, ``load`` the triggering load at a start, the peak at an end), written with the tick rows.
 """
 from __future__ import annotations
 
@@ -18,8 +22,18 @@ from collections.abc import Callable, Sequence
 
 from controller.formats.safe_write import create_exclusive
 from controller.names import CHANNELS
+from controller.play.backoff import BackoffEvent, BackoffLog
 
 ThetaToU = Callable[[Sequence[float]], Sequence[float]]
+
+
+EVENTS_HEADER = ("t", "servo", "event", "load", "threshold")
+
+
+def events_path(record_path: str) -> str:
+    """``run.csv`` -> ``run.events.csv`` (the back-off events beside a record)."""
+    stem = record_path[:-4] if record_path.lower().endswith(".csv") else record_path
+    return stem + ".events.csv"
 
 
 def record_header(servo_ids: Sequence[int], channels: Sequence[str] = CHANNELS) -> list[str]:
@@ -43,11 +57,25 @@ class Recorder:
         self._fh: io.TextIOWrapper = create_exclusive(self.path, force, "--record", buffering=1 << 20)
         self._fh.write(",".join(record_header(self.servo_ids, channels)) + "\n")
         self.rows = 0
+        self._events: list[BackoffEvent] | None = None     # the watched log's events
+        self._seen = 0
+        self._stamped: list[tuple[float, BackoffEvent]] = []
+        self._events_fh: io.TextIOWrapper | None = None
+
+    def watch(self, log: BackoffLog, force: bool = False) -> None:
+        """Record ``log``'s back-off events in ``FILE.events.csv`` (created now, header only)."""
+        self._events_fh = create_exclusive(events_path(self.path), force, "--record (its events file)")
+        self._events_fh.write(",".join(EVENTS_HEADER) + "\n")
+        self._events = log.events
 
     def record(self, t: float, theta_deg: Sequence[float], goals: Sequence[int],
                presents: Sequence[int | str] | None) -> None:
         """Append one tick (the caller must not mutate the lists afterwards)."""
         self._pending.append((t, theta_deg, goals, presents))
+        events = self._events
+        if events is not None and len(events) > self._seen:
+            self._stamped.extend((t, e) for e in events[self._seen:])
+            self._seen = len(events)
 
     @property
     def pending(self) -> int:
@@ -78,9 +106,21 @@ class Recorder:
         rows, self._pending = self._pending[:n], self._pending[n:]
         self._fh.write("".join(self._format(r) for r in rows))
         self.rows += n
+        self._write_events()
+
+    def _write_events(self) -> None:
+        if self._events_fh is None or not self._stamped:
+            return
+        stamped, self._stamped = self._stamped, []
+        self._events_fh.write("".join(f"{t:.6f},{e.servo},{e.kind.value},{e.load:.4f},{e.threshold:g}\n"
+                                      for t, e in stamped))
+        self._events_fh.flush()
 
     def close(self) -> None:
         if self._fh.closed:
             return
         self.drain(len(self._pending))
+        self._write_events()
         self._fh.close()
+        if self._events_fh is not None:
+            self._events_fh.close()

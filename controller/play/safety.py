@@ -15,6 +15,7 @@ from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from controller.bus.base import BusError, ServoState
+from controller.play.backoff import BackoffLog
 from controller.formats.fields import Fields
 from controller.names import CHANNELS
 from controller.transmission.mapping import TendonMapping
@@ -167,6 +168,7 @@ class SafetyPolicy:
         self.silent: dict[int, int] = {}     # servo id → feedback ticks in a row without its state (only > 0)
         self.reboots = 0
         self.backoff_events = 0
+        self.backoff_log = BackoffLog()       # which servos backed off, how often, peak load
         self.ceiling: list[float | None] = [None] * len(self.theta_max_deg)
         self._overloaded_since: dict[int, float] = {}   # servos in back-off (until load < resume level)
         self._tracking_since: dict[int, float] = {}
@@ -340,13 +342,19 @@ class SafetyPolicy:
             if sid not in self._overloaded_since:
                 self._overloaded_since[sid] = now
                 self.backoff_events += 1
+                self.backoff_log.enter(sid, load, threshold)
+            else:
+                self.backoff_log.over(sid, load)
             at_rest = all((c := self.ceiling[j]) is not None and c <= cfg.rest_pose[j] + 1e-9
                           for j in self.facts[sid].channels)
             if at_rest and now - self._overloaded_since[sid] >= cfg.backoff_timeout_s:
                 return Stop(f"load {load:.2f} stays above its threshold {threshold:g} even at the rest pose",
                             sid, mode="stop")
         elif load < cfg.backoff_resume_fraction * threshold:
-            self._overloaded_since.pop(sid, None)
+            if self._overloaded_since.pop(sid, None) is not None:
+                self.backoff_log.leave(sid)
+        else:
+            self.backoff_log.over(sid, load)
         return None
 
     # -- back-off ceilings (every tick) -----------------------------------------------------------

@@ -44,14 +44,20 @@ def _goals_within_limits(header: list[str], rows: list[list[str]]) -> None:
         assert m.min_ticks[k] <= min(goals) and max(goals) <= m.max_ticks[k], sid
 
 
-def test_a_fist_without_an_object_closes_freely(tmp_path):
+def _events(tmp_path: Path) -> list[dict[str, str]]:
+    with (tmp_path / "rec.events.csv").open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_a_fist_without_an_object_closes_freely(tmp_path, capsys):
     code, stats, header, rows, _ = _play(tmp_path, [])
     assert code == 0 and stats["stop_reason"] == "finished"
     assert stats["backoff_events"] == 0 and stats["worst_load"] < 0.6
     _goals_within_limits(header, rows)
+    assert "load back-off" not in capsys.readouterr().err and _events(tmp_path) == []
 
 
-def test_a_fist_on_a_cylinder_backs_off_on_load_within_the_limits(tmp_path):
+def test_a_fist_on_a_cylinder_backs_off_on_load_within_the_limits(tmp_path, capsys):
     code, stats, header, rows, _ = _play(tmp_path, [CYLINDER])
     assert code == 0 and stats["stop_reason"] == "finished"
     threshold = load_play_setup(HAND).safety.load_threshold
@@ -66,6 +72,19 @@ def test_a_fist_on_a_cylinder_backs_off_on_load_within_the_limits(tmp_path):
         released.append(min(float(rows[i][col]) for i in hold))
     assert min(released) < 60.0, released              # the gesture asks ~91°
     _goals_within_limits(header, rows)
+    # said, not only counted: one note line (which servos, how often, peak load), in the stats' notes too
+    said = [ln for ln in capsys.readouterr().err.splitlines() if "load back-off released" in ln]
+    assert len(said) == 1 and said[0].startswith("handctl: note: load back-off released servo "), said
+    assert f"threshold {threshold:g}" in said[0] and "peak load" in said[0]
+    assert any("load back-off released" in n for n in stats["notes"])
+    # ... and recorded: FILE.events.csv has a start per back-off, at a tick time of the record
+    events = _events(tmp_path)
+    starts = [e for e in events if e["event"] == "backoff_start"]
+    assert len(starts) == stats["backoff_events"] and all(float(e["load"]) > threshold for e in starts)
+    ticks = {r[0] for r in rows}
+    assert all(e["t"] in ticks for e in events)
+    for e in starts:
+        assert f"servo {e['servo']} ×" in said[0]
 
 
 BLOCKED_SCRIPT = """
