@@ -15,9 +15,9 @@ from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from controller.bus.base import BusError, ServoState
-from controller.play.backoff import BackoffLog
 from controller.formats.fields import Fields
 from controller.names import CHANNELS
+from controller.play.backoff import BackoffLog
 from controller.transmission.mapping import TendonMapping
 
 ALARM_POLICIES = ("stop", "hold")
