@@ -4,21 +4,26 @@ The page is served by viser from its own bundled client, bound to 127.0.0.1; not
 from the internet. The scene is the hand's visual geoms (and any objects), posed at each frame by
 `HandScene`; beside it a panel shows the spectrum (every channel's contraction u as a bar, and its
 joint angle: commanded, and measured when there is feedback) and the constraints acting now.
-`show` may be called from any thread; `Feeder` lets the realtime loop hand frames over without ever
-waiting on the browser.
+`show` may be called from any thread; `LiveView` (the `--view` of play, pose, session, teleop and
+serve) lets the realtime loop hand frames over without ever waiting on the browser.
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
+import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from controller.commands._scene import HandScene
+from controller.errors import UserError
 from controller.extras import missing_extra
+
+if TYPE_CHECKING:     # the scene needs numpy and MuJoCo: imported only when a view opens
+    from controller.commands._scene import HandScene
 
 BAR = 12
 HAND_RGB = (80, 130, 205)      # the hand's colour on the page (objects keep the model's)
@@ -29,7 +34,7 @@ class Frame:
     t: float
     theta_deg: Sequence[float]                 # commanded (or rendered) joint angles, scene channel order
     u: Sequence[float] | None = None           # the spectrum at t
-    active: Sequence[str] = ()                 # constraints acting now
+    active: Sequence[str] | None = ()          # constraints acting now (None: not known, e.g. serve's state)
     measured_deg: Sequence[float] | None = None   # from feedback, when playing on a hand
     label: str = ""
 
@@ -53,8 +58,9 @@ def panel_text(channels: Sequence[str], frame: Frame) -> str:
         if frame.measured_deg is not None:
             line += f"  hand {frame.measured_deg[i]:7.1f}°"
         lines.append(line)
-    lines += ["", "active constraints:" if frame.active else "active constraints: none"]
-    lines += [f"  {name}" for name in frame.active]
+    if frame.active is not None:
+        lines += ["", "active constraints:" if frame.active else "active constraints: none"]
+        lines += [f"  {name}" for name in frame.active]
     return "\n".join(lines)
 
 
@@ -120,41 +126,131 @@ class HandViewer:
 
 
 class Feeder:
-    """Hands the newest frame from the realtime loop to the viewer, at most `fps` times a second,
-    on a thread of its own: the loop only stores a reference."""
+    """Draws the newest frame `poll()` gives, at most `fps` times a second, on a thread of its own:
+    the realtime loop only stores a reference (or the frame comes from elsewhere, e.g. serve's state)."""
 
-    def __init__(self, viewer: HandViewer, fps: float = 20.0) -> None:
+    def __init__(self, viewer: HandViewer, poll: Callable[[], Frame | None], fps: float = 20.0) -> None:
         self.viewer = viewer
+        self.poll = poll
         self.period = 1.0 / fps
-        self.latest: Frame | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="handctl-view", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
-        shown = None
         while not self._stop.wait(self.period):
-            frame = self.latest
-            if frame is not None and frame is not shown:
-                shown = frame
-                try:
+            try:
+                frame = self.poll()
+                if frame is not None:
                     self.viewer.show(frame)
-                except Exception:      # a browser going away must never touch the run
-                    time.sleep(self.period)
+            except Exception:      # a browser going away (or a half-updated label) must never touch the run
+                time.sleep(self.period)
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(2.0)
 
 
-class ViewSource:
-    """A loop source that shows what it plays: wraps another source and posts each target (and the
-    last feedback) to a `Feeder`; the loop sees the inner source unchanged."""
+@dataclass(frozen=True)
+class _Tick:
+    """What the loop thread leaves for the viewer: references only, converted to a Frame off the loop."""
 
-    def __init__(self, inner: Any, feeder: Feeder, channels: Sequence[str]) -> None:
+    t: float
+    theta: list[float]
+    active: tuple[str, ...]
+    measured: list[float] | None
+
+
+class LiveView:
+    """`--view` of a command that drives a hand (play, pose, session, teleop, serve): the viewer, its
+    feeder thread and what it shows. `wrap(source)` makes a loop source report to it; `follow(state)`
+    shows the hand states of a loop that runs elsewhere (serve). `label()` (set by the command) names
+    what runs."""
+
+    def __init__(self, setup: Any, port: int, title: str, label: Callable[[], str] | None = None) -> None:
+        from controller.commands._mjcf import describe_setup, hand_channels, hand_side
+        from controller.commands._scene import HandScene
+
+        self.channels = hand_channels(setup.hand)
+        self.viewer = HandViewer(HandScene(describe_setup(setup, hand_side(setup, None)), self.channels), port,
+                                 title=title)
+        self.label = label
+        self._u = setup.hand.kinematics.u_from_theta_tick
+        self.latest: _Tick | None = None
+        self._shown: _Tick | None = None
+        self._poll: Callable[[], Frame | None] = self._frame
+        self.feeder = Feeder(self.viewer, lambda: self._poll(), fps=10.0)
+
+    @property
+    def url(self) -> str:
+        return self.viewer.url
+
+    def spectrum(self, theta: Sequence[float]) -> list[float] | None:
+        try:
+            return list(self._u(theta))
+        except (ValueError, ArithmeticError):
+            return None
+
+    def text(self, default: str) -> str:
+        return self.label() if self.label is not None else default
+
+    def _frame(self) -> Frame | None:
+        tick = self.latest
+        if tick is None or tick is self._shown:
+            return None
+        self._shown = tick
+        return Frame(tick.t, tick.theta, self.spectrum(tick.theta), tick.active, tick.measured, self.text("playing"))
+
+    def wrap(self, source: Any) -> ViewSource:
+        return ViewSource(source, self)
+
+    def follow(self, state: Callable[[], Any]) -> None:
+        """Show `state()` (a controller.live.state.HandState: commanded and measured joints by channel)
+        instead of a wrapped source; the constraints acting are not in a state, so none are listed."""
+        shown: list[Any] = [None]
+
+        def poll() -> Frame | None:
+            s = state()
+            if s is None or s is shown[0]:
+                return None
+            shown[0] = s
+            theta = [float(s.commanded.get(c, 0.0)) for c in self.channels]
+            measured = [float(s.joints.get(c, 0.0)) for c in self.channels] if s.joints else None
+            return Frame(float(s.t), theta, self.spectrum(theta), None, measured, self.text(s.phase))
+
+        self._poll = poll
+
+    def close(self) -> None:
+        self.feeder.close()
+        self.viewer.close()
+
+
+def add_view_flags(p: argparse.ArgumentParser) -> None:
+    """`--view` and `--view-port` (every command that drives a hand)."""
+    p.add_argument("--view", action="store_true",
+                   help="watch the hand live in the browser at http://127.0.0.1:PORT/ (the [view] extra)")
+    p.add_argument("--view-port", type=int, default=8080, metavar="PORT", help="port of --view (default 8080)")
+
+
+def open_live_view(args: argparse.Namespace, setup: Any, title: str) -> LiveView | None:
+    """The live view when `--view` is given (None otherwise); says its URL in one line."""
+    if not getattr(args, "view", False):
+        return None
+    port = args.view_port
+    if not 0 < port < 65536:
+        raise UserError(f"--view-port must be 1..65535, got {port}")
+    live = LiveView(setup, port, title)
+    print(f"handctl: live view at {live.url}", file=sys.stderr)
+    return live
+
+
+class ViewSource:
+    """A loop source that shows what it plays: wraps another source and leaves each target (and the
+    last feedback) for the live view; the loop sees the inner source unchanged."""
+
+    def __init__(self, inner: Any, live: LiveView) -> None:
         self.inner = inner
-        self.feeder = feeder
-        self.channels = tuple(channels)
+        self.live = live
         self.reacts_to_feedback = bool(getattr(inner, "reacts_to_feedback", False))
         self.total = getattr(inner, "total", None)
 
@@ -164,14 +260,6 @@ class ViewSource:
     def target(self, t: float, feedback: Any) -> Sequence[float] | None:
         theta = self.inner.target(t, feedback)
         if theta is not None:
-            u = None
-            pose = getattr(self.inner, "pose", None)
-            if pose is not None:
-                try:
-                    u = pose.u_from_theta_tick(theta)
-                except Exception:
-                    u = None
             measured = list(feedback.theta_deg) if feedback is not None else None
-            self.feeder.latest = Frame(t, list(theta), u, tuple(getattr(self.inner, "last_active", ())), measured,
-                                       "playing")
+            self.live.latest = _Tick(t, list(theta), tuple(getattr(self.inner, "last_active", ())), measured)
         return theta

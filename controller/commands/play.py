@@ -12,6 +12,7 @@ import json
 import sys
 from typing import Any
 
+from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
 
 SPEED_MIN, SPEED_MAX = 0.01, 100.0   # --speed: slower makes a run last days, faster outruns every servo
@@ -60,9 +61,7 @@ def register(subparsers: Any) -> None:
                    help="built-in emulator only: inject faults, e.g. 'snap:id=6,at=1.0' (docs/firmware_sim.md)")
     p.add_argument("--ignore-missing", action="store_true",
                    help="skip the channels the hand does not have (default: one error naming the channel)")
-    p.add_argument("--view", action="store_true",
-                   help="watch the hand live in the browser at http://127.0.0.1:PORT/ (the [view] extra)")
-    p.add_argument("--view-port", type=int, default=8080, metavar="PORT", help="port of --view (default 8080)")
+    add_view_flags(p)
     p.set_defaults(func=run)
 
 
@@ -123,11 +122,9 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
     for warning in motion.warnings:
         print(f"handctl: warning: {warning}", file=sys.stderr)
     source: Any = MotionSource(motion, Pose(hand, motion.given), repeat=args.loop, speed=args.speed)
-    view = _open_view(setup, args.view_port, motion.name) if getattr(args, "view", False) else None
+    view = open_live_view(args, setup, f"handctl play: {motion.name}")
     if view is not None:
-        from controller.commands._viewer import ViewSource
-
-        source = ViewSource(source, view[1], view[2])
+        source = view.wrap(source)
     config = LoopConfig(rate_hz=args.rate or setup.bus.rate_hz,
                         feedback_every=args.feedback_every or setup.bus.feedback_every,
                         rt=args.rt, cpu=args.cpu, handle_signals=False)   # signals: `endings` below
@@ -159,26 +156,10 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
         if recorder is not None:
             recorder.close()
         if view is not None:
-            view[1].close()
-            view[0].close()
+            view.close()
         if result is not None:
             _report(result, args.stats, args.force, policy.backoff_log.summary())
     return result.exit_code
-
-
-def _open_view(setup: Any, port: int, name: str) -> tuple[Any, Any, tuple[str, ...]]:
-    """``--view``: the live 3D view (viewer, feeder, channels); the loop only hands it frames."""
-    from controller.commands._mjcf import describe_setup, hand_channels, hand_side
-    from controller.commands._scene import HandScene
-    from controller.commands._viewer import Feeder, HandViewer
-
-    if not 0 < port < 65536:
-        raise UserError(f"--view-port must be 1..65535, got {port}")
-    channels = hand_channels(setup.hand)
-    viewer = HandViewer(HandScene(describe_setup(setup, hand_side(setup, None)), channels), port,
-                        title=f"handctl play: {name}")
-    print(f"handctl: live view at {viewer.url}", file=sys.stderr)
-    return viewer, Feeder(viewer, fps=10.0), channels
 
 
 def _open_recorder(path: str, setup: Any, force: bool) -> Any:

@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
 
 EPILOG = """\
@@ -41,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dry-run", action="store_true", help="no bus: print the posture and goals (with --hold: the "
                                                           "goal lines play --dry-run prints)")
     p.add_argument("--goals-json", metavar="FILE", help="write the joints and goals as JSON (- = standard output)")
+    add_view_flags(p)
     p.set_defaults(func=run)
 
 
@@ -67,8 +69,9 @@ def parse_posture(words: Sequence[str], channels: Sequence[str]) -> dict[str, fl
     return out
 
 
-def posture_joints(hand: Any, wanted: dict[str, float]) -> list[float]:
-    """Joint angles after the hand's rules (for unnamed ruled joints) and constraints."""
+def posture_joints(hand: Any, wanted: dict[str, float]) -> tuple[list[float], tuple[str, ...]]:
+    """Joint angles after the hand's rules (for unnamed ruled joints) and constraints, and the
+    constraints that acted."""
     from controller.model.pose import Pose
     from controller.motion.sequence import open_posture
 
@@ -79,17 +82,16 @@ def posture_joints(hand: Any, wanted: dict[str, float]) -> list[float]:
     theta = open_posture(hand)
     for name, deg in wanted.items():
         theta[hand.channel_index[name]] = deg
-    joints, _active = Pose(hand, frozenset(wanted)).feasible_tick(theta)
-    return joints
+    return Pose(hand, frozenset(wanted)).feasible_tick(theta)
 
 
 class ConstantSource:
     """The loop's source for one posture: the same joints every tick, for ``hold`` s (None: forever)."""
 
-    def __init__(self, joints: Sequence[float], hold: float | None) -> None:
+    def __init__(self, joints: Sequence[float], hold: float | None, active: tuple[str, ...] = ()) -> None:
         self.joints = list(joints)
         self.total = math.inf if hold is None else float(hold)
-        self.last_active: tuple[str, ...] = ()
+        self.last_active: tuple[str, ...] = active
         self._done = False
 
     def target(self, t: float, feedback: object) -> list[float] | None:
@@ -110,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     for problem in setup.warnings:
         print(f"handctl: warning: {problem}", file=sys.stderr)
     wanted = parse_posture(args.posture, hand.channels)
-    joints = posture_joints(hand, wanted)
+    joints, active = posture_joints(hand, wanted)
     goals, _moved = setup.mapping.clamp(setup.mapping.goal_ticks(joints))
     moved = {c: (wanted[c], joints[hand.channel_index[c]]) for c in wanted
              if abs(wanted[c] - joints[hand.channel_index[c]]) > 1e-9}
@@ -131,16 +133,16 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(f"--goals-json: cannot write {args.goals_json}: {err.strerror}") from None
     if args.dry_run and args.hold is None:
         return 0
-    return _move(args, setup, joints)
+    return _move(args, setup, joints, active)
 
 
-def _move(args: argparse.Namespace, setup: Any, joints: list[float]) -> int:
+def _move(args: argparse.Namespace, setup: Any, joints: list[float], active: tuple[str, ...]) -> int:
     from controller.play.ending import run_command
 
-    return run_command(lambda endings: _hold(args, setup, joints, endings), sys.stderr)
+    return run_command(lambda endings: _hold(args, setup, joints, active, endings), sys.stderr)
 
 
-def _hold(args: argparse.Namespace, setup: Any, joints: list[float], endings: Any) -> int:
+def _hold(args: argparse.Namespace, setup: Any, joints: list[float], active: tuple[str, ...], endings: Any) -> int:
     """``play``'s run with a constant source: the same loop, signals and ending."""
     from controller.commands.play import _report
     from controller.play.loop import LoopConfig, RealtimeLoop, VirtualClock
@@ -148,7 +150,11 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], endings: An
     from controller.play.target import target_bus
 
     hand = setup.hand
-    source = ConstantSource(joints, args.hold)
+    source: Any = ConstantSource(joints, args.hold, active)
+    view = open_live_view(args, setup, "handctl pose")
+    if view is not None:
+        view.label = lambda: "holding the posture"
+        source = view.wrap(source)
     config = LoopConfig(rate_hz=setup.bus.rate_hz, feedback_every=setup.bus.feedback_every, handle_signals=False)
     clock = VirtualClock() if args.dry_run else None
     status = None if args.dry_run else StatusLine.for_stream(sys.stderr)
@@ -172,6 +178,8 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], endings: An
                     result = getattr(err, "result", None)
                     raise
     finally:
+        if view is not None:
+            view.close()
         if result is not None:
             _report(result, None, backoff=policy.backoff_log.summary())
     return result.exit_code

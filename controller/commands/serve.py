@@ -12,6 +12,7 @@ import argparse
 import sys
 from typing import Any
 
+from controller.commands._viewer import add_view_flags
 from controller.errors import EXIT_BUS_FAULT, BusFault, UserError
 
 SWITCH_INTERVAL_S = 0.0002   # the loop thread waits at most about this long for the GIL (Python's default: 5 ms)
@@ -61,6 +62,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--stats", metavar="FILE.json", help="write the loop's timing and error statistics at the end")
     p.add_argument("--force", action="store_true", help="replace --record/--stats files that exist")
     p.add_argument("--sim-faults", metavar="SPEC", help="built-in emulator only: inject faults (docs/firmware_sim.md)")
+    add_view_flags(p)
     p.set_defaults(func=run)
 
 
@@ -126,7 +128,13 @@ def _serve(args: argparse.Namespace, endings: Any) -> int:
                         "calibration": args.calibration, "feedback_every": args.feedback_every,
                         "record": args.record, "force": args.force,
                         "sim_faults": args.sim_faults, "rt": args.rt, "cpu": args.cpu}, options.state_hz)
-    hand.start()
+    view = _open_view(args, hand)     # before the hand starts: a bad --view-port moves nothing
+    try:
+        hand.start()
+    except BaseException:
+        if view is not None:
+            view.close()
+        raise
     if args.rt:   # the loop runs at SCHED_FIFO on its CPU (LoopConfig); this process below it, elsewhere
         from controller.live.rt import serving_priority
         from controller.play.loop import LoopConfig
@@ -157,6 +165,8 @@ def _serve(args: argparse.Namespace, endings: Any) -> int:
                 server.close()
             session.close()
     finally:
+        if view is not None:
+            view.close()
         reason = ending[0].value if ending else "stopped"
         try:
             with endings.quiet():
@@ -164,6 +174,27 @@ def _serve(args: argparse.Namespace, endings: Any) -> int:
         except BusFault:
             pass   # reported below from the result
     return _report(hand, args.stats, args.force, server)
+
+
+def _open_view(args: argparse.Namespace, hand: Any) -> Any:
+    """``--view``: the served hand's states (commanded and measured angles) on the live 3D view."""
+    from controller.commands._viewer import open_live_view
+
+    if not args.view:
+        return None
+    from controller.play.config import load_play_setup
+
+    view = open_live_view(args, load_play_setup(args.hand, args.calibration), f"handctl serve: {args.name}")
+    if view is not None:
+        view.follow(hand.last_state)
+        view.label = lambda: _state_label(args.name, hand.last_state())
+    return view
+
+
+def _state_label(name: str, state: Any) -> str:
+    if state is None:
+        return f"serving {name}"
+    return f"serving {name}: {state.phase}, command {state.seq}"
 
 
 def _report(hand: Any, stats_path: str | None, force: bool, server: Any) -> int:

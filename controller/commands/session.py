@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from controller.commands._viewer import add_view_flags
 from controller.errors import UserError
 
 DESCRIPTION = """\
@@ -55,7 +56,17 @@ def register(subparsers: Any) -> None:
                    help="servos on a bench, not strung with tendons: turn the slack (broken tendon) check off")
     p.add_argument("--sim-faults", metavar="SPEC",
                    help="built-in emulator only: inject faults, e.g. 'spasm:joint=index.pip,from=40,to=70,gain=20'")
+    add_view_flags(p)
     p.set_defaults(func=run)
+
+
+def _view_opener(args: argparse.Namespace) -> Any:
+    """``--view``: how the session opens its live view once the hand is loaded (None without it)."""
+    if not args.view:
+        return None
+    from controller.commands._viewer import open_live_view
+
+    return lambda setup, title: open_live_view(args, setup, title)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -71,5 +82,6 @@ def run(args: argparse.Namespace) -> int:
     opts = SessionOptions(script=args.script, profile=args.profile, port=args.port, protocol=args.protocol,
                           baud=args.baud, hand=args.hand, calibration=args.calibration, log_dir=args.log,
                           resume=args.resume, speed=args.speed, rate=args.rate, check=args.check,
-                          sim_faults=args.sim_faults, keys=not args.no_keys, bench=args.bench)
+                          sim_faults=args.sim_faults, keys=not args.no_keys, bench=args.bench,
+                          view=_view_opener(args))
     return run_session(opts)

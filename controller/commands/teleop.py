@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 from controller.commands._teleop import add_chain_flags, add_source_flags, camera_spec, settings_of, source_of
+from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
 from controller.play.status import StatusLine, StatusSnapshot
 
@@ -45,6 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="with --camera: stop after S seconds (else Ctrl-C)")
     p.add_argument("--rt", action="store_true", help="ask for realtime priority and CPU pinning (noted if refused)")
     add_chain_flags(p)
+    add_view_flags(p)
     p.set_defaults(func=run)
 
 
@@ -160,6 +162,11 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
     pipeline = Pipeline(hand, settings.retarget, settings.params, settings.min_score, settings.hold_s)
     rest = _rest_pose(setup, settings.retarget)
     source = StreamSource(pipeline, feed, rest, settings.hold_s, setup.safety.stop_ramp_s, time.perf_counter, first)
+    view = open_live_view(args, setup, f"handctl teleop: {where if kind == 'clip' else kind}")
+    loop_source: Any = source
+    if view is not None:      # shows the retargeted (constrained) angles the loop is given
+        view.label = lambda: f"teleop: {teleop_numbers(source)}"
+        loop_source = view.wrap(source)
     config = LoopConfig(rate_hz=args.rate or setup.bus.rate_hz, feedback_every=setup.bus.feedback_every,
                         rt=args.rt, handle_signals=False)
     recorder = _open_recorder(args.record, setup, args.force) if args.record else None
@@ -184,12 +191,14 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
             endings.settle()
             with endings.listen(lambda ending: loop.request_stop(ending.value)):
                 try:
-                    result = loop.run(source)
+                    result = loop.run(loop_source)
                 except BaseException as err:
                     result = getattr(err, "result", None)
                     raise
     finally:
         feed.close()
+        if view is not None:
+            view.close()
         if recorder is not None:
             recorder.close()
         if result is not None:

@@ -17,7 +17,7 @@ import select
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -51,6 +51,9 @@ class SessionOptions:
     sim_faults: str | None = None
     keys: bool = True
     bench: bool = False          # servos not strung with tendons: no slack check
+    # --view: opens the live 3D view (setup, title) -> controller.commands._viewer.LiveView; the session
+    # command passes it in (rehab sits below the commands and does not import them)
+    view: Callable[[Any, str], Any] | None = None
 
 
 @dataclass
@@ -336,6 +339,7 @@ def _run_session(opts: SessionOptions, out: TextIO, endings: Any) -> int:
     log_path = (Path(prep.resume_log.path) if prep.resume_log is not None
                 else _new_log_path(opts.log_dir, prep.script.name))
     view = ProgressView(out, plan)
+    live = opts.view(setup, f"handctl session: {prep.script.name}") if opts.view is not None else None
     controls = Controls()
     log = SessionLog(log_path)
     exit_code = 0
@@ -357,11 +361,15 @@ def _run_session(opts: SessionOptions, out: TextIO, endings: Any) -> int:
                   f"(keys: p pause/resume, s skip block, q stop; Ctrl-C stops)", file=out)
             source = SessionSource(plan, emit, reversal_settings(plan), controls, prep.start_rep, prep.elapsed_s,
                                    status=view.tick)
+            loop_source: Any = source
+            if live is not None:       # the view's label: the exercise, set and rep running now
+                live.label = lambda: view.line(source.progress())
+                loop_source = live.wrap(source)
             loop = RealtimeLoop(prep.hand_model, bus, setup.mapping, config, safety=setup.safety_policy())
             with keyboard(controls, opts.keys), control_signals(controls), \
                     endings.listen(lambda ending: loop.request_stop(ending.value)):
                 try:
-                    result = loop.run(source)
+                    result = loop.run(loop_source)
                 except BaseException as err:   # the hand is safe: log how the run ended, then report it
                     view.clear()
                     if isinstance(err, BusFault):
@@ -383,6 +391,8 @@ def _run_session(opts: SessionOptions, out: TextIO, endings: Any) -> int:
     finally:
         view.clear()
         log.close()
+        if live is not None:
+            live.close()
     if log.error:
         print(f"handctl: warning: {log_path}: {log.error}", file=out)
     done = sum(1 for e in read_log(log_path).reps if e.get("completed"))

@@ -159,35 +159,115 @@ def test_the_view_page_shows_the_hand_moving(tmp_path):
     assert code == 0, server.stderr.read() if server.stderr else ""
 
 
-def test_play_view_shows_the_hand_measured_live(tmp_path):
-    """`play --view` on the built-in emulator: the page shows the commanded and the measured angles."""
+MEASURED = re.compile(r"index\.mcp\s+(?:u\s+[\d.]+\s+#*\s+)?(-?[\d.]+)°\s+hand\s+(-?[\d.]+)°")
+STAMP = re.compile(r"t =\s+(-?[\d.]+) s")
+
+
+def _watch_live(tmp_path: Path, argv: list[str], want: str, changes: re.Pattern[str] = MEASURED,
+                group: int = 2) -> tuple[str, str]:
+    """Run `handctl ARGV --view` on the built-in emulator, open its page in headless Chromium and wait
+    until the value `changes` captures (default: the measured index.mcp) has changed on the page and
+    `want` is shown; then stop it with Ctrl-C. Returns (page text, the command's stderr)."""
     port = _free_port()
-    play = subprocess.Popen([sys.executable, "-m", "controller", "play", str(ROOT / "gestures" / "ten.yaml"),
-                             "--loop", "0", "--view", "--view-port", str(port)], cwd=ROOT,
+    proc = subprocess.Popen([sys.executable, "-m", "controller", *argv, "--view", "--view-port", str(port)], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     browser = None
+    text = ""
     try:
         _wait_port(port)
         browser = DevTools(tmp_path / "profile")
         browser.call("Page.navigate", url=f"http://127.0.0.1:{port}/")
-        line = re.compile(r"index\.mcp\s+u\s+[\d.]+\s+#*\s+(-?[\d.]+)°\s+hand\s+(-?[\d.]+)°")
-        measured: list[float] = []
+        seen: list[float] = []
         deadline = time.monotonic() + 90          # a loaded machine: software WebGL beside the loop
-        while time.monotonic() < deadline and len(set(measured)) < 2:
-            m = line.search(browser.text())
+        while time.monotonic() < deadline and (len(set(seen)) < 2 or want not in text):
+            text = browser.text()
+            m = changes.search(text)
             if m:
-                measured.append(float(m.group(2)))
+                seen.append(float(m.group(group)))
             time.sleep(0.5)
-        assert len(set(measured)) >= 2, f"no live measured index.mcp on the page: {measured}"
-        assert "playing" in browser.text()
+        assert len(set(seen)) >= 2, f"no live value on the page: {seen}"
+        assert want in text, text
     finally:
         if browser is not None:
             browser.close()
-        play.send_signal(signal.SIGINT)              # ends the endless loop: ramp to rest, torque off
+        proc.send_signal(signal.SIGINT)              # ends the run: ramp to rest, torque off
         try:
-            play.wait(30)
+            proc.wait(30)
         except subprocess.TimeoutExpired:
-            play.kill()
-            play.wait()
-    err = play.stderr.read() if play.stderr else ""
+            proc.kill()
+            proc.wait()
+    err = proc.stderr.read() if proc.stderr else ""
     assert "live view at http://127.0.0.1:" in err and "Traceback" not in err, err
+    return text, err
+
+
+def test_play_view_shows_the_hand_measured_live(tmp_path):
+    """`play --view` on the built-in emulator: the page shows the commanded and the measured angles."""
+    _watch_live(tmp_path, ["play", str(ROOT / "gestures" / "ten.yaml"), "--loop", "0"], "playing")
+
+
+@pytest.mark.slow
+def test_pose_view_shows_the_posture_held_and_its_constraints(tmp_path):
+    """`pose --view`: the posture is held (the measured index.mcp reaches it), the panel runs on (its
+    time advances: the angles are constant by design) and lists the constraints acting."""
+    text, _ = _watch_live(tmp_path, ["pose", "index.mcp=80", "index.pip=0"], "holding the posture", STAMP, 1)
+    m = MEASURED.search(text)
+    assert m and float(m.group(1)) < 80.0 and abs(float(m.group(2)) - float(m.group(1))) < 3.0, text
+    assert "active constraints:\n" in text and "index.mcp" in text.split("active constraints:")[1], text
+
+
+@pytest.mark.slow
+def test_session_view_shows_the_rep_running(tmp_path):
+    """`session --view`: the hand moves through the exercise; the panel names the block and rep."""
+    _watch_live(tmp_path, ["session", str(ROOT / "sessions" / "tendon-gliding.yaml"), "--profile",
+                           str(ROOT / "profiles" / "healthy.yaml"), "--log", str(tmp_path / "logs"), "--no-keys"],
+                "rep 1/")
+
+
+@pytest.mark.slow
+def test_teleop_view_shows_the_retargeted_angles(tmp_path):
+    """`teleop --view` replaying a landmark clip: the retargeted angles move on the page."""
+    sys.path.insert(0, str(ROOT / "tests" / "teleop"))
+    import numpy as np
+    from teleop_clips import gesture_clip, write_jsonl
+
+    t, pts, _ = gesture_clip("ten", 30.0, seed=3)
+    span = float(t[-1]) + 1.0 / 30.0
+    repeats = 20                                   # a minute of fists: the clip outlasts a slow page load
+    t = np.concatenate([t + k * span for k in range(repeats)])
+    clip = write_jsonl(tmp_path / "clip.jsonl", t, np.concatenate([pts] * repeats), "Right", world=True)
+    _watch_live(tmp_path, ["teleop", str(clip)], "teleop: frame")
+
+
+@pytest.mark.slow
+def test_serve_view_shows_the_served_hand(tmp_path):
+    """`serve --view`: a client sends a posture; the page shows the served hand's state moving to it."""
+    pytest.importorskip("zenoh", reason="the [net] extra (eclipse-zenoh) is not installed")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        zport = s.getsockname()[1]
+    endpoint = f"tcp/127.0.0.1:{zport}"
+    client = subprocess.Popen([sys.executable, "-c", CLIENT, endpoint], cwd=ROOT, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        _watch_live(tmp_path, ["serve", "--name", "viewed", "--listen", endpoint, "--watchdog", "0"], "serving viewed")
+    finally:
+        client.kill()
+        client.wait()
+
+
+CLIENT = """
+import sys, time
+from controller import Hand
+for _ in range(100):
+    try:
+        hand = Hand.connect(sys.argv[1], name="viewed")
+        break
+    except Exception:
+        time.sleep(0.3)
+k = 0
+while True:
+    hand.set_pose({"index.mcp": 60.0 if k % 2 else 10.0})
+    k += 1
+    time.sleep(1.0)
+"""
