@@ -34,7 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--object", action="append", default=[], metavar="SPEC",
                    help="with --plant mujoco: an object fixed in the scene, e.g. "
                         "cylinder:radius=0.03,height=0.12,pos=0,-0.04,0.12 (also sphere, box; repeatable)")
-    p.add_argument("--side", choices=("right", "left"), default="right", help="with --plant mujoco: which hand")
+    p.add_argument("--side", choices=("right", "left"), default=None,
+                   help="with --plant mujoco: which hand (default: the config's side:, else right)")
     p.add_argument("--any-baud", action="store_true",
                    help="answer whatever line speed the client sets (default: only at the servo's baud)")
     return p

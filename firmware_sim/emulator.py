@@ -82,7 +82,7 @@ class Emulator:
                  faults: str | None = None, seed: int = 0, wire_timing: bool = False,
                  baud: int = 1_000_000, link: str | None = None, trace: str | os.PathLike | None = None,
                  step_mode: bool = False, strict_baud: bool = True, plant: Plant | str | None = None,
-                 objects: Iterable[str] = (), side: str = "right") -> None:
+                 objects: Iterable[str] = (), side: str | None = None) -> None:
         if protocol not in ("dynamixel", "feetech"):
             raise ValueError(f"protocol {protocol!r}, expected dynamixel or feetech")
         self.options = SimOptions(
@@ -91,7 +91,7 @@ class Emulator:
             faults=faults, seed=int(seed), trace=os.fspath(trace) if trace is not None else None,
             wire_timing=bool(wire_timing), step_mode=bool(step_mode), strict_baud=bool(strict_baud),
             plant=Plant(plant) if plant is not None else default_plant(hand is not None),
-            objects=list(objects), side=str(side))
+            objects=list(objects), side=str(side) if side is not None else None)
         if not self.options.ids and not self.options.hand:
             raise ValueError("give ids=... or hand=...")
         # validate faults and files here so errors surface in the caller, not in the child

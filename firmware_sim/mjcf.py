@@ -25,6 +25,8 @@ import enum
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 TIMESTEP_S = 0.0005
@@ -56,7 +58,9 @@ class Axis(enum.Enum):
 # joint name -> (axis kind, bone it moves); abduction joints share the next flexion joint's bone
 BONE_OF = {"cmc": "metacarpal", "mcp": "proximal", "pip": "middle", "dip": "distal", "ip": "distal"}
 ABDUCTION_JOINTS = frozenset({"abd", "dev"})
-AXIS_VECTOR = {Axis.FLEXION: (1.0, 0.0, 0.0), Axis.ABDUCTION: (0.0, 1.0, 0.0)}
+# right hand: flexion curls toward the palm face (−y); positive abduction turns toward the little finger
+# (−x; docs/hands.md, both sides alike: the left mirrors the axes)
+AXIS_VECTOR = {Axis.FLEXION: (1.0, 0.0, 0.0), Axis.ABDUCTION: (0.0, -1.0, 0.0)}
 
 
 def mjcf_name(channel: str) -> str:
@@ -66,6 +70,32 @@ def mjcf_name(channel: str) -> str:
 
 def joint_axis(joint: str) -> Axis:
     return Axis.ABDUCTION if joint in ABDUCTION_JOINTS else Axis.FLEXION
+
+
+WRIST = "wrist"                # its joints turn the palm itself (about the palm's base), no bones
+NOMINAL_BONES = Path(__file__).with_name("nominal_bones.yaml")
+
+
+@cache
+def _nominal() -> dict:
+    from firmware_sim.yamlfile import load_yaml
+
+    data = load_yaml(NOMINAL_BONES)
+    return data if isinstance(data, dict) else {}
+
+
+def nominal_bones(finger: str, joints: Sequence[str]) -> tuple[float, ...]:
+    """Bone lengths (m) for a finger the config gives no geometry (nominal_bones.yaml): one per
+    flexion joint; none for the wrist."""
+    flexing = sum(1 for j in joints if joint_axis(j) is Axis.FLEXION)
+    if finger == WRIST or flexing == 0:
+        return ()
+    data = _nominal()
+    entry = data.get("fingers", {}).get(finger, {})
+    length = float(entry.get("length_mm", data.get("default_length_mm", 75))) / 1000.0
+    ratios = data.get("ratios", {}).get(flexing) or [1] * flexing
+    total = float(sum(ratios))
+    return tuple(length * float(r) / total for r in ratios)
 
 
 @dataclass(frozen=True)
@@ -295,7 +325,7 @@ def _finger_layout(desc: HandDesc) -> dict[str, tuple[tuple[float, float, float]
 
     Palm in the x-z plane, its face toward −y, fingers along +z, thumb on the +x side; the long
     fingers stand in a row on the palm's top edge, the thumb on its side, turned across the palm."""
-    longs = [f for f in desc.fingers if f.name not in ("thumb", "wrist")]
+    longs = [f for f in desc.fingers if f.name not in ("thumb", WRIST)]
     n = len(longs)
     top = palm_length(desc)
     out: dict[str, tuple[tuple[float, float, float], tuple[float, ...]]] = {}
@@ -313,7 +343,7 @@ def _finger_layout(desc: HandDesc) -> dict[str, tuple[tuple[float, float, float]
 
 
 def palm_length(desc: HandDesc) -> float:
-    longest = max((sum(f.bones_m) for f in desc.fingers if f.name != "wrist"), default=0.06)
+    longest = max((sum(f.bones_m) for f in desc.fingers if f.name != WRIST), default=0.06)
     return PALM_OVER_FINGER * longest
 
 
@@ -328,6 +358,7 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     side = desc.side.value
     springs = joint_springs(desc)
     inertia = joint_inertia(desc, timestep)
+    carried = carried_inertia(desc)
     cls = f"handctl_{side}"
     x = _Xml()
     x.open("mujoco", model=f"{desc.name} ({side} hand)")
@@ -367,6 +398,10 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     top = palm_length(desc)
     layout = _finger_layout(desc)
     x.open("body", name="palm", childclass=cls, pos="0 0 0")
+    for f in desc.fingers:
+        if f.name == WRIST:                 # the wrist turns the palm about its base
+            for j in f.joints:
+                _joint(x, j, springs, inertia, carried)
     half = (0.5 * (max(4, len(layout)) * FINGER_PITCH_M), 0.5 * PALM_THICKNESS_M, 0.5 * top)
     x.leaf("geom", name="palm_visual", class_="visual", type="box", size=_fmt(*half), pos=_fmt(0, 0, 0.5 * top))
     x.leaf("geom", name="palm_collision", class_="collision", type="box", size=_fmt(*half),
@@ -374,7 +409,7 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     for f in desc.fingers:
         if f.name in layout:
             pos, quat = layout[f.name]
-            _finger(x, f, pos, quat, mirror, springs, inertia)
+            _finger(x, f, pos, quat, mirror, springs, inertia, carried)
     x.close("body")
     for i, o in enumerate(objects):
         _object(x, o, i, mirror)
@@ -407,27 +442,40 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     return "\n".join(x.lines) + "\n"
 
 
+def _bodies(f: FingerDesc) -> list[tuple[JointDesc, list[JointDesc]]]:
+    """The finger's bodies: each flexion joint with the joints that turn its bone. An abduction joint
+    shares the bone of the flexion joint before it (the thumb's cmc + abd: a two-axis base), or of the
+    next one when it comes first (a long finger's abd + mcp)."""
+    out: list[tuple[JointDesc, list[JointDesc]]] = []
+    pending: list[JointDesc] = []
+    for j in f.joints:
+        if joint_axis(j.channel.split(".", 1)[1]) is Axis.ABDUCTION:
+            if out:
+                out[-1][1].append(j)
+            else:
+                pending.append(j)
+            continue
+        out.append((j, [*pending, j]))
+        pending = []
+    return out
+
+
 def _finger(x: _Xml, f: FingerDesc, pos: Sequence[float], quat: Sequence[float], mirror: _Mirror,
-            springs: dict[str, Spring], inertia: dict[str, float]) -> None:
-    pending: list[JointDesc] = []      # abduction joints wait for the bone they turn
+            springs: dict[str, Spring], inertia: dict[str, float], carried: dict[str, float]) -> None:
     depth = 0
     bones = iter(f.bones_m)
     here = tuple(pos)
     orient: Sequence[float] | None = quat
-    for j in f.joints:
+    for j, moved_by in _bodies(f):
         joint = j.channel.split(".", 1)[1]
-        if joint_axis(joint) is Axis.ABDUCTION:
-            pending.append(j)
-            continue
         length = next(bones, 0.02)
         body = f"{f.name}_{BONE_OF.get(joint, joint + '_link')}"
         attrs: dict[str, object] = {"name": body, "pos": _fmt(*mirror.pos(here))}
         if orient is not None and tuple(orient) != (1.0, 0.0, 0.0, 0.0):
             attrs["quat"] = _fmt(*mirror.quat(orient))
         x.open("body", **attrs)
-        for jj in [*pending, j]:
-            _joint(x, jj, springs, inertia)
-        pending = []
+        for jj in moved_by:
+            _joint(x, jj, springs, inertia, carried)
         r = _bone_radius(length)
         for kind in ("visual", "collision"):
             x.leaf("geom", name=f"{body}_{kind}", class_=kind, type="capsule",
@@ -457,10 +505,47 @@ def tendon_damping(desc: HandDesc, servo: ServoDesc, inertia: dict[str, float]) 
     return 2.0 * TENDON_DAMPING_RATIO * math.sqrt(desc.tendon_stiffness_n_per_m / mobility)
 
 
-def _joint(x: _Xml, j: JointDesc, springs: dict[str, Spring], inertia: dict[str, float]) -> None:
+def _capsule_mass(length: float) -> float:
+    r = _bone_radius(length)
+    return DENSITY * (math.pi * r * r * length + 4.0 / 3.0 * math.pi * r ** 3)
+
+
+def carried_inertia(desc: HandDesc) -> dict[str, float]:
+    """What each joint turns, as inertia about it (kg·m², the hand straight): the bones beyond it,
+    and for the wrist the palm and every finger. A joint held by its spring alone (a slack 1:1
+    tendon, an abduction between two opposed tendons, the wrist) is damped against this, not only
+    against its armature, so that it settles as the quasi-static plant assumes instead of ringing."""
+    out: dict[str, float] = {}
+    for f in desc.fingers:
+        if f.name == WRIST:
+            continue
+        masses = [_capsule_mass(b) for b in f.bones_m]
+        for k, (j, moved_by) in enumerate(_bodies(f)):
+            reach, inertia = 0.0, 0.0
+            for b, m in zip(f.bones_m[k:], masses[k:], strict=False):
+                inertia += m * (reach + 0.5 * b) ** 2
+                reach += b
+            for jj in moved_by:
+                out[jj.channel] = inertia
+    wrist = [f for f in desc.fingers if f.name == WRIST]
+    if wrist:
+        top = palm_length(desc)
+        width = max(4, len(_finger_layout(desc))) * FINGER_PITCH_M
+        inertia = DENSITY * width * PALM_THICKNESS_M * top * (top / 2.0) ** 2
+        for f in desc.fingers:
+            if f.name != WRIST:
+                inertia += sum(_capsule_mass(b) for b in f.bones_m) * (top + 0.5 * sum(f.bones_m)) ** 2
+        for j in wrist[0].joints:
+            out[j.channel] = inertia
+    return out
+
+
+def _joint(x: _Xml, j: JointDesc, springs: dict[str, Spring], inertia: dict[str, float],
+           carried: dict[str, float]) -> None:
     spring = springs[j.channel]
     armature = inertia[j.channel]
-    damping = 2.0 * DAMPING_RATIO * math.sqrt(spring.k_nm_per_rad * armature)   # the spring alone
+    # critical for the spring alone (a limp joint) with what the joint carries
+    damping = 2.0 * DAMPING_RATIO * math.sqrt(spring.k_nm_per_rad * (armature + carried.get(j.channel, 0.0)))
     axis = joint_axis(j.channel.split(".", 1)[1])
     x.leaf("joint", name=mjcf_name(j.channel), class_=axis.value, range=_fmt(j.lo_rad, j.hi_rad),
            stiffness=_fmt(spring.k_nm_per_rad), springref=_fmt(spring.springref),

@@ -23,6 +23,7 @@ from firmware_sim.mjcf import (
     build_mjcf,
     joint_springs,
     mjcf_name,
+    nominal_bones,
     servo_desc,
 )
 from firmware_sim.tables import load_table
@@ -43,13 +44,15 @@ def describe(hand: TendonHand, side: Side = Side.RIGHT, gravity: bool = False,
     fdescs = []
     for fname, names in fingers.items():
         geo = hand.geometry.get(fname)
-        if geo is None:
-            raise SimConfigError(f"finger {fname}: no length_mm (or not three joints); the MuJoCo model needs "
-                                 f"its bone lengths", hand.source)
-        joints = tuple(JointDesc(n, hand.joints[n].lo, hand.joints[n].hi,
-                                 (geo.attach_mm[i][0] / 1000.0, geo.attach_mm[i][1] / 1000.0))
-                       for i, n in enumerate(names))
-        fdescs.append(FingerDesc(fname, tuple(b / 1000.0 for b in geo.bones_mm), joints))
+        if geo is None:       # linear joints, a wrist (ORCA, HopeJr): nominal bones, no tendon attachments
+            joints = tuple(JointDesc(n, hand.joints[n].lo, hand.joints[n].hi) for n in names)
+            bones = nominal_bones(fname, [n.split(".", 1)[1] for n in names])
+        else:
+            joints = tuple(JointDesc(n, hand.joints[n].lo, hand.joints[n].hi,
+                                     (geo.attach_mm[i][0] / 1000.0, geo.attach_mm[i][1] / 1000.0))
+                           for i, n in enumerate(names))
+            bones = tuple(b / 1000.0 for b in geo.bones_mm)
+        fdescs.append(FingerDesc(fname, bones, joints))
     servos = []
     for t in hand.tendons:
         phys = load_table(t.model or default_model).physics
@@ -68,6 +71,15 @@ def _hand_name(source: str) -> str:
     data = load_yaml(source)
     name = data.get("name") if isinstance(data, dict) else None
     return str(name) if name else source.rsplit("/", 1)[-1].removesuffix(".yaml")
+
+
+def config_side(source: str) -> Side:
+    """The hand config's `side:` (right when it has none), the plant's default side."""
+    from firmware_sim.yamlfile import load_yaml
+
+    data = load_yaml(source)
+    side = data.get("side") if isinstance(data, dict) else None
+    return Side.LEFT if str(side).lower() == "left" else Side.RIGHT
 
 
 def import_mujoco() -> Any:

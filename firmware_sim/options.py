@@ -56,7 +56,7 @@ class SimOptions:
     strict_baud: bool = True
     plant: Plant = Plant.QUASI_STATIC
     objects: list[str] = field(default_factory=list)    # --object specs (MuJoCo plant only)
-    side: str = "right"
+    side: str | None = None                             # MuJoCo plant: None = the config's side:, else right
 
     @staticmethod
     def normalize_ids(ids: Iterable[int] | str | None, protocol: str | None = None) -> list[int]:

@@ -102,7 +102,7 @@ def build_bus(opts: SimOptions) -> SimBus:
 
 def _mujoco_hand(hand: TendonHand, opts: SimOptions) -> TendonHand:
     from firmware_sim.mjcf import Side, parse_object
-    from firmware_sim.mujoco_plant import MujocoHand
+    from firmware_sim.mujoco_plant import MujocoHand, config_side
 
     objects = []
     for spec in opts.objects:
@@ -111,7 +111,7 @@ def _mujoco_hand(hand: TendonHand, opts: SimOptions) -> TendonHand:
         except ValueError as exc:
             raise SimConfigError(f"--object: {exc}") from None
     try:
-        side = Side(opts.side)
+        side = Side(opts.side) if opts.side is not None else config_side(hand.source)
     except ValueError:
         raise SimConfigError(f"--side {opts.side!r}, expected right or left") from None
     return MujocoHand(hand, objects, side)

@@ -15,7 +15,18 @@ from controller.bus.tables import default_registry
 from controller.errors import UserError
 from controller.play.config import PlaySetup
 from firmware_sim.hand import DEFAULTS
-from firmware_sim.mjcf import FingerDesc, HandDesc, JointDesc, ObjectDesc, ServoDesc, Side, parse_object, servo_desc
+from firmware_sim.mjcf import (
+    WRIST,
+    FingerDesc,
+    HandDesc,
+    JointDesc,
+    ObjectDesc,
+    ServoDesc,
+    Side,
+    nominal_bones,
+    parse_object,
+    servo_desc,
+)
 
 DEG = math.pi / 180.0
 
@@ -46,9 +57,28 @@ def describe_setup(setup: PlaySetup, side: Side = Side.RIGHT, gravity: bool = Fa
     for spec in setup.specs:
         cal = setup.calibration.servos[spec.id]
         stall = registry.model(spec.model).info.stall_torque_nm or 0.0
-        servos.append(servo_desc(spec.id, spec.channel, spec.routing, spec.pulley_radius_mm, spec.direction,
-                                 spec.ticks_per_rev, cal.zero_ticks, cal.min_ticks, cal.max_ticks, stall))
+        servos.append(servo_desc(spec.id, spec.channel, _arms_mm(setup, spec, cal), spec.pulley_radius_mm,
+                                 spec.direction, spec.ticks_per_rev, cal.zero_ticks, cal.min_ticks, cal.max_ticks,
+                                 stall))
     return describe_hand(setup.hand, tuple(servos), side, gravity)
+
+
+def _arms_mm(setup: PlaySetup, spec: Any, cal: Any) -> list[tuple[str, float]]:
+    """A tendon servo's moment arms (mm/rad) as the config routes it; a linear or coupled servo as the
+    emulator simulates it (firmware_sim/hand.py): a tendon on its spool whose arms turn the first joint
+    1/ratio rad per motor rad, spread over the joints by their weights."""
+    from controller.transmission.mapping import Transmission
+
+    if spec.transmission is Transmission.TENDON:
+        return list(spec.routing)
+    ratio_deg = cal.ratio_rad_per_deg
+    if ratio_deg is None:
+        j = setup.hand.joints[spec.channel]
+        ratio_deg = (cal.max_ticks - cal.min_ticks) * (2.0 * math.pi / spec.ticks_per_rev) / (j.max_deg - j.min_deg)
+    ratio = ratio_deg / DEG                     # motor rad per joint rad
+    first = spec.routing[0][1]
+    norm = sum((w / first) ** 2 for _, w in spec.routing)
+    return [(ch, spec.pulley_radius_mm * ratio * (w / first) / norm) for ch, w in spec.routing]
 
 
 def describe_hand(hand: Any, servos: tuple[ServoDesc, ...] = (), side: Side = Side.RIGHT,
@@ -57,15 +87,14 @@ def describe_hand(hand: Any, servos: tuple[ServoDesc, ...] = (), side: Side = Si
     servos; without servos a kinematic model (views and renders of a hand that has none)."""
     fingers = []
     for finger in hand.fingers.values():
-        if finger.name == "wrist" or not finger.length_mm > 0:
-            from controller.errors import UserError
-
-            raise UserError(f"{hand.source}: {finger.name} has no finger geometry (length_mm); the MuJoCo model "
-                            f"is built from tendon fingers' bones so far, so hands with linear joints or a wrist "
-                            f"(ORCA, HopeJr) cannot be exported, viewed or filmed yet")
-        joints = tuple(JointDesc(j.channel, j.min_deg * DEG, j.max_deg * DEG, (j.a_mm / 1000.0, j.b_mm / 1000.0))
-                       for j in finger.joints)
-        fingers.append(FingerDesc(finger.name, tuple(b / 1000.0 for b in finger.bones_mm), joints))
+        if finger.name == WRIST or not finger.length_mm > 0:   # linear joints, a wrist (ORCA, HopeJr)
+            joints = tuple(JointDesc(j.channel, j.min_deg * DEG, j.max_deg * DEG) for j in finger.joints)
+            bones = nominal_bones(finger.name, [j.channel.split(".", 1)[1] for j in finger.joints])
+        else:
+            joints = tuple(JointDesc(j.channel, j.min_deg * DEG, j.max_deg * DEG, (j.a_mm / 1000.0, j.b_mm / 1000.0))
+                           for j in finger.joints)
+            bones = tuple(b / 1000.0 for b in finger.bones_mm)
+        fingers.append(FingerDesc(finger.name, bones, joints))
     return HandDesc(hand.name, tuple(fingers), servos, DEFAULTS["tendon_stiffness_n_per_mm"] * 1000.0,
                     DEFAULTS["tendon_preload_n"], DEFAULTS["spring_gain"], side, gravity)
 
