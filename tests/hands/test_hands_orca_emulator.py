@@ -87,3 +87,26 @@ def test_pose_holds_on_the_emulated_orca(capsys) -> None:
     assert "nominal calibration" in err          # said at every play of an uncalibrated import
     assert "finished" in err
     assert set(angles) >= {"wrist.flex", "index.abd", "little.pip"} and len(angles) == 17
+
+
+@pytest.mark.slow
+def test_play_on_orca_right_with_the_mujoco_plant_tracks_within_the_limits(tmp_path: Path) -> None:
+    """The same play on the MuJoCo plant (issue 17: the exported ORCA model, wrist and all): it tracks
+    the render as on the quasi-static plant and no goal leaves the calibrated limits."""
+    pytest.importorskip("mujoco", reason="the [sim] extra (mujoco) is not installed")
+    hand, gesture = HANDS[0], GESTURES[0]
+    setup = load_play_setup(hand)
+    trace, record, stats = tmp_path / "trace.csv", tmp_path / "record.csv", tmp_path / "stats.json"
+    with Emulator(protocol="dynamixel", hand=hand, trace=trace, plant="mujoco") as emu:
+        code = main(["play", str(gesture), "--port", emu.port, "--hand", str(hand), "--record", str(record),
+                     "--stats", str(stats), "--speed", str(SPEED)])
+        assert code == 0
+    eps, moving = aligned_error(trace, gesture, setup, SPEED)
+    print(f"{hand.stem} {gesture.stem} on MuJoCo: eq. (9) error {eps:.3%} over {moving} joints")
+    assert moving >= 4 and eps < 0.03, f"eq. (9) error {eps:.3%}"
+    header, rows = _csv(record)
+    for i, sid in enumerate(setup.mapping.ids):
+        goals = rows[:, header.index(f"servo{sid}.goal")]
+        assert (goals >= setup.mapping.min_ticks[i]).all() and (goals <= setup.mapping.max_ticks[i]).all()
+    doc = json.loads(stats.read_text())
+    assert doc["stop_reason"] == "finished" and doc["backoff_events"] == 0
