@@ -9,6 +9,8 @@ import functools
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
+import pytest
+
 from controller.bus.base import Bus, BusError, ReplyTimeout, ServoInfo, ServoMissing, ServoState
 from controller.formats import yamlio
 from controller.transmission.calibration_file import load_calibration
@@ -178,3 +180,14 @@ def eq9_error(measured: Sequence[float], reference: Sequence[float], floor: floa
     if not pairs:
         raise ValueError("no samples above the floor")
     return sum(abs(m - r) / abs(m) for m, r in pairs) / len(pairs)
+
+
+def on_plant(plant: str) -> object:
+    """``plant`` for ``Emulator(plant=...)``; skips the test when the MuJoCo plant's [sim] extra is missing."""
+    if plant == "mujoco":
+        pytest.importorskip("mujoco", reason="the [sim] extra (mujoco) is not installed")
+    return None if plant == "default" else plant
+
+
+# the emulator tests that run on both plants: the default (quasi-static, or $FIRMWARE_SIM_PLANT) and MuJoCo
+PLANTS = ["default", "mujoco"]

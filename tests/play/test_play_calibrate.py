@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import pytest
-from play_fakes import CAL, HAND, HAND_FEETECH
+from play_fakes import CAL, HAND, HAND_FEETECH, on_plant
 
 from controller.bus import open_bus
 from controller.calibration.procedure import (
@@ -40,10 +40,10 @@ class Recorder:
         return self.answers.pop(0) if self.answers else ""
 
 
-def _auto(hand, ids, faults=None):
+def _auto(hand, ids, faults=None, plant="default"):
     setup = load_play_setup(hand)
     rep = Recorder()
-    with Emulator(protocol=setup.bus.protocol, hand=hand, faults=faults) as emu:
+    with Emulator(protocol=setup.bus.protocol, hand=hand, faults=faults, plant=on_plant(plant)) as emu:
         bus = open_bus(None, emu.port, None, list(setup.mapping.ids), hand=setup.hand)
         try:
             out = AutoCalibrator(bus, setup.mapping, setup.hand.theta_min_deg, setup.hand.theta_max_deg, rep,
@@ -55,9 +55,10 @@ def _auto(hand, ids, faults=None):
     return setup, out, rep, torque, mode
 
 
-@pytest.mark.parametrize("hand", [HAND, HAND_FEETECH], ids=["dynamixel", "feetech"])
-def test_auto_finds_the_flexion_stop_and_the_open_hand(hand):
-    setup, out, rep, torque, mode = _auto(hand, [4])
+@pytest.mark.parametrize("hand, plant", [(HAND, "default"), (HAND_FEETECH, "default"), (HAND, "mujoco")],
+                         ids=["dynamixel", "feetech", "dynamixel-mujoco"])
+def test_auto_finds_the_flexion_stop_and_the_open_hand(hand, plant):
+    setup, out, rep, torque, mode = _auto(hand, [4], plant=plant)
     (o,) = out
     assert o.ok, o.message
     cal = o.calibration

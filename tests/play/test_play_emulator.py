@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from play_fakes import GESTURES, HAND, HAND_FEETECH, eq9_error, read_csv_columns, variant_hand
+from play_fakes import GESTURES, HAND, HAND_FEETECH, PLANTS, eq9_error, on_plant, read_csv_columns, variant_hand
 
 from controller.cli import main
 from controller.model.hand import load_hand
@@ -23,6 +23,8 @@ from controller.play.config import load_play_setup
 from firmware_sim import Emulator
 
 PROTOCOLS = [("dynamixel", HAND), ("feetech", HAND_FEETECH)]
+# tracking on both plants: each protocol on the default plant, the Dynamixel hand on MuJoCo too
+TRACKING = [("dynamixel", HAND, "default"), ("feetech", HAND_FEETECH, "default"), ("dynamixel", HAND, "mujoco")]
 
 
 def trace_angles(path):
@@ -52,13 +54,14 @@ def aligned_error(trace_t, trace_theta, gesture, hand_path, speed):
     return eq9_error(measured, reference), moving
 
 
-@pytest.mark.parametrize("protocol, hand", PROTOCOLS, ids=[p for p, _ in PROTOCOLS])
-def test_play_follows_the_render(tmp_path, protocol, hand):
+@pytest.mark.parametrize("protocol, hand, plant", TRACKING,
+                         ids=[p if plant == "default" else f"{p}-{plant}" for p, _, plant in TRACKING])
+def test_play_follows_the_render(tmp_path, protocol, hand, plant):
     trace = tmp_path / "trace.csv"
     stats = tmp_path / "stats.json"
     record = tmp_path / "record.csv"
     speed = 2.0 if protocol == "dynamixel" else 1.0   # the STS3215 hand's joints are slower (120 °/s)
-    with Emulator(protocol=protocol, hand=hand, trace=trace) as emu:
+    with Emulator(protocol=protocol, hand=hand, trace=trace, plant=on_plant(plant)) as emu:
         code = main(["play", str(GESTURES / "three.yaml"), "--port", emu.port, "--hand", str(hand),
                      "--speed", str(speed), "--record", str(record), "--stats", str(stats)])
         assert code == 0
@@ -75,10 +78,11 @@ def test_play_follows_the_render(tmp_path, protocol, hand):
     assert len(rows) == s["ticks"] and header[-1] == "servo15.present"
 
 
-def test_final_posture_matches_the_render_and_is_held(tmp_path):
+@pytest.mark.parametrize("plant", PLANTS)
+def test_final_posture_matches_the_render_and_is_held(tmp_path, plant):
     hand_path = variant_hand(tmp_path, on_finish="stay", at_exit="hold")
     gesture = GESTURES / "paper_fig12_three.yaml"
-    with Emulator(protocol="dynamixel", hand=hand_path) as emu:
+    with Emulator(protocol="dynamixel", hand=hand_path, plant=on_plant(plant)) as emu:
         assert main(["play", str(gesture), "--port", emu.port, "--hand", str(hand_path), "--speed", "3"]) == 0
         time.sleep(0.3)                            # let the servos settle on the last goal
         angles = emu.joint_angles()
