@@ -67,14 +67,19 @@ def test_play_on_the_emulated_orca_tracks_the_render(tmp_path: Path, hand: Path,
                      "--stats", str(stats), "--speed", str(SPEED)])
         assert code == 0
         assert all(emu.servo(sid)["torque_enable"] == 0 for sid in range(1, 18))   # 17 servos, limp at the end
+    _assert_tracked_within_limits(trace, record, gesture, setup, f"{hand.stem} {gesture.stem}")
+    assert json.loads(stats.read_text())["stop_reason"] == "finished"
+
+
+def _assert_tracked_within_limits(trace: Path, record: Path, gesture: Path, setup, what: str) -> None:
+    """Eq. (9) ε < 3 % against the render, and every goal written inside the calibrated limits."""
     eps, moving = aligned_error(trace, gesture, setup, SPEED)
-    print(f"{hand.stem} {gesture.stem}: eq. (9) error {eps:.3%} over {moving} joints")
+    print(f"{what}: eq. (9) error {eps:.3%} over {moving} joints")
     assert moving >= 4 and eps < 0.03, f"eq. (9) error {eps:.3%}"
     header, rows = _csv(record)
     for i, sid in enumerate(setup.mapping.ids):
         goals = rows[:, header.index(f"servo{sid}.goal")]
         assert (goals >= setup.mapping.min_ticks[i]).all() and (goals <= setup.mapping.max_ticks[i]).all()
-    assert json.loads(stats.read_text())["stop_reason"] == "finished"
 
 
 def test_pose_holds_on_the_emulated_orca(capsys) -> None:
@@ -101,12 +106,6 @@ def test_play_on_orca_right_with_the_mujoco_plant_tracks_within_the_limits(tmp_p
         code = main(["play", str(gesture), "--port", emu.port, "--hand", str(hand), "--record", str(record),
                      "--stats", str(stats), "--speed", str(SPEED)])
         assert code == 0
-    eps, moving = aligned_error(trace, gesture, setup, SPEED)
-    print(f"{hand.stem} {gesture.stem} on MuJoCo: eq. (9) error {eps:.3%} over {moving} joints")
-    assert moving >= 4 and eps < 0.03, f"eq. (9) error {eps:.3%}"
-    header, rows = _csv(record)
-    for i, sid in enumerate(setup.mapping.ids):
-        goals = rows[:, header.index(f"servo{sid}.goal")]
-        assert (goals >= setup.mapping.min_ticks[i]).all() and (goals <= setup.mapping.max_ticks[i]).all()
+    _assert_tracked_within_limits(trace, record, gesture, setup, f"{hand.stem} {gesture.stem} on MuJoCo")
     doc = json.loads(stats.read_text())
     assert doc["stop_reason"] == "finished" and doc["backoff_events"] == 0
