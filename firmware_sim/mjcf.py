@@ -520,7 +520,7 @@ def carried_inertia(desc: HandDesc) -> dict[str, float]:
         if f.name == WRIST:
             continue
         masses = [_capsule_mass(b) for b in f.bones_m]
-        for k, (j, moved_by) in enumerate(_bodies(f)):
+        for k, (_flexion, moved_by) in enumerate(_bodies(f)):
             reach, inertia = 0.0, 0.0
             for b, m in zip(f.bones_m[k:], masses[k:], strict=False):
                 inertia += m * (reach + 0.5 * b) ** 2

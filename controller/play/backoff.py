@@ -58,7 +58,8 @@ class BackoffLog:
             self.events.append(BackoffEvent(BackoffKind.END, servo, peak, self._threshold[servo]))
 
     def summary(self) -> str | None:
-        """``load back-off released servo 6 ×2 (peak load 0.83), servo 9 ×1 (peak 0.71); threshold 0.6``,
+        """``load back-off released servo 6 ×2 (peak load 0.83), servo 9 ×1 (peak load 0.71); threshold 0.6;
+        3 time(s) in all``,
         or None when it never released."""
         if not self._tally:
             return None
