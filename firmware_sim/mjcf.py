@@ -121,6 +121,15 @@ class ServoDesc:
     pulley_m: float
     excursion_m: tuple[float, float]        # reeled-in range the calibration allows (min, max)
     force_max_n: float                      # stall torque / pulley radius
+    stiffness_n_per_m: float | None = None  # a two-way link's (a 1:1 servo); None: a tendon, the hand's K
+
+    @property
+    def two_way(self) -> bool:
+        """A 1:1 servo's link pulls both ways (the plant's antagonistic pair): it pushes as well."""
+        return self.stiffness_n_per_m is not None
+
+    def stiffness(self, desc: HandDesc) -> float:
+        return desc.tendon_stiffness_n_per_m if self.stiffness_n_per_m is None else self.stiffness_n_per_m
 
 
 @dataclass(frozen=True)
@@ -168,7 +177,7 @@ def tendon_stiffness_at(desc: HandDesc) -> dict[str, float]:
     out = {j.channel: 0.0 for j in desc.joints()}
     for s in desc.servos:
         for ch, arm in s.arms_m:
-            out[ch] += desc.tendon_stiffness_n_per_m * arm * arm
+            out[ch] += s.stiffness(desc) * arm * arm
     return out
 
 
@@ -179,12 +188,14 @@ def excursion_m(pulley_mm: float, ticks: float, zero_ticks: float, direction: in
 
 def servo_desc(servo_id: int, channel: str, arms_mm: Sequence[tuple[str, float]], pulley_mm: float,
                direction: int, ticks_per_rev: float, zero: float, lo_ticks: float, hi_ticks: float,
-               stall_nm: float) -> ServoDesc:
-    """A servo from config units (mm, ticks, N·m) — the one conversion both packages use."""
+               stall_nm: float, link_n_per_mm: float | None = None) -> ServoDesc:
+    """A servo from config units (mm, ticks, N·m) — the one conversion both packages use;
+    `link_n_per_mm`: a 1:1 servo's two-way link stiffness (None: a tendon)."""
     a = excursion_m(pulley_mm, lo_ticks, zero, direction, ticks_per_rev)
     b = excursion_m(pulley_mm, hi_ticks, zero, direction, ticks_per_rev)
     return ServoDesc(servo_id, channel, tuple((ch, arm / 1000.0) for ch, arm in arms_mm), pulley_mm / 1000.0,
-                     (min(a, b), max(a, b)), stall_nm / (pulley_mm / 1000.0))
+                     (min(a, b), max(a, b)), stall_nm / (pulley_mm / 1000.0),
+                     None if link_n_per_mm is None else link_n_per_mm * 1000.0)
 
 
 # ------------------------------------------------------------------------------------ objects
@@ -425,11 +436,16 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
 
     x.open("actuator")
     for s in desc.servos:
-        x.comment(f"servo {s.id}: ctrl = tendon reeled in (m), force = -tension (N)")
+        ks = s.stiffness(desc)
+        if s.two_way:       # a 1:1 servo's link pushes too: stiffer, and its force range is both ways
+            x.comment(f"servo {s.id}: ctrl = link reeled in (m), force = -tension (N), both ways")
+        else:
+            x.comment(f"servo {s.id}: ctrl = tendon reeled in (m), force = -tension (N)")
         x.leaf("general", name=f"{mjcf_name(s.channel)}_act", class_="tendon_servo",
                tendon=f"{mjcf_name(s.channel)}_tendon", ctrlrange=_fmt(*s.excursion_m),
-               forcerange=_fmt(-s.force_max_n, 0.0),
-               biasprm=_fmt(-desc.preload_n, -k, -tendon_damping(desc, s, inertia)))
+               forcerange=_fmt(-s.force_max_n, s.force_max_n if s.two_way else 0.0),
+               gainprm=_fmt(-ks) if s.two_way else None,
+               biasprm=_fmt(-desc.preload_n, -ks, -tendon_damping(desc, s, inertia)))
     x.close("actuator")
 
     x.open("sensor")
@@ -502,7 +518,7 @@ def tendon_damping(desc: HandDesc, servo: ServoDesc, inertia: dict[str, float]) 
     """Damping along a tendon (N·s/m), TENDON_DAMPING_RATIO of critical on the joints it moves; it
     acts only while the tendon is taut (the actuator force is clamped at 0 when slack)."""
     mobility = sum(arm * arm / inertia[ch] for ch, arm in servo.arms_m)
-    return 2.0 * TENDON_DAMPING_RATIO * math.sqrt(desc.tendon_stiffness_n_per_m / mobility)
+    return 2.0 * TENDON_DAMPING_RATIO * math.sqrt(servo.stiffness(desc) / mobility)
 
 
 def _capsule_mass(length: float) -> float:

@@ -60,7 +60,7 @@ def describe(hand: TendonHand, side: Side = Side.RIGHT, gravity: bool = False,
         lo = t.min_ticks if t.min_ticks is not None else t.zero_ticks - 0.5 * rev
         hi = t.max_ticks if t.max_ticks is not None else t.zero_ticks + 0.5 * rev
         servos.append(servo_desc(t.servo_id, t.channel, list(t.routing.items()), t.pulley_mm, t.direction, rev,
-                                 t.zero_ticks, lo, hi, phys["stall_torque_nm"]))
+                                 t.zero_ticks, lo, hi, phys["stall_torque_nm"], t.stiffness if t.two_way else None))
     name = _hand_name(hand.source)
     return HandDesc(name, tuple(fdescs), tuple(servos), hand.K * 1000.0, hand.T0, hand.gain, side, gravity)
 
@@ -139,6 +139,8 @@ class MujocoHand(TendonHand):
             limit = 0.0 if (t.snapped or s is None) else s.torque_limit_nm() / (t.pulley_mm / 1000.0)
             limits[t.servo_id] = limit
             m.actuator_forcerange[a, 0] = -limit
+            if t.two_way:
+                m.actuator_forcerange[a, 1] = limit
             target[a] = self._excursion(t, s) / 1000.0 if s is not None else 0.0
         spasms = faults.spasms(now) if has_faults else []  # type: ignore[union-attr]
         if not spasms:
@@ -191,23 +193,26 @@ class MujocoHand(TendonHand):
         d = self.data
         for name, j in self.joints.items():
             j.theta = float(d.qpos[self._qadr[name]])
-        pre = self.T0 / self.K                                         # mm
         for t in self.tendons:
             s = by_id.get(t.servo_id)
+            k = self._stiffness(t)                                     # N/mm
+            pre = self.T0 / k                                          # mm
             length_mm = float(d.ten_length[self._ten[t.servo_id]]) * 1000.0   # = −Σ r θ
-            t.tension = max(0.0, -float(d.actuator_force[self._act[t.servo_id]]))
+            force = -float(d.actuator_force[self._act[t.servo_id]])
+            t.tension = force if t.two_way else max(0.0, force)
             limit = limits[t.servo_id]
             t.excursion = self._excursion(t, s) if s is not None else 0.0
             t.stretch = t.excursion + pre + length_mm
             if s is None or t.snapped:
                 t.tension = 0.0
                 continue
-            if self.K * t.stretch > limit * (1.0 + 1e-6) + 1e-9:
+            sign = -1.0 if (t.two_way and t.stretch < 0.0) else 1.0     # a two-way link pushed: gives way back
+            if sign * k * t.stretch > limit * (1.0 + 1e-6) + 1e-9:
                 # over what the shaft can hold: it gives way until the tension equals the limit
-                target = limit / self.K - pre - length_mm
+                target = sign * limit / k - pre - length_mm
                 s.q -= (t.excursion - target) * t.direction * s.ticks_per_rad / t.pulley_mm
                 s.limited = True
                 t.excursion = target
-                t.stretch = limit / self.K
-                t.tension = limit
+                t.stretch = sign * limit / k
+                t.tension = sign * limit
         self._publish_loads(by_id)

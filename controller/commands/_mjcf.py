@@ -57,9 +57,10 @@ def describe_setup(setup: PlaySetup, side: Side = Side.RIGHT, gravity: bool = Fa
     for spec in setup.specs:
         cal = setup.calibration.servos[spec.id]
         stall = registry.model(spec.model).info.stall_torque_nm or 0.0
+        two_way = len(spec.routing) == 1 and spec.transmission.value == "linear"   # as the emulator's 1:1 link
         servos.append(servo_desc(spec.id, spec.channel, _arms_mm(setup, spec, cal), spec.pulley_radius_mm,
                                  spec.direction, spec.ticks_per_rev, cal.zero_ticks, cal.min_ticks, cal.max_ticks,
-                                 stall))
+                                 stall, DEFAULTS["linear_stiffness_n_per_mm"] if two_way else None))
     return describe_hand(setup.hand, tuple(servos), side, gravity)
 
 
@@ -71,9 +72,11 @@ def _arms_mm(setup: PlaySetup, spec: Any, cal: Any) -> list[tuple[str, float]]:
 
     if spec.transmission is Transmission.TENDON:
         return list(spec.routing)
+    j = setup.hand.joints[spec.channel]
     ratio_deg = cal.ratio_rad_per_deg
-    if ratio_deg is None:
-        j = setup.hand.joints[spec.channel]
+    if spec.travel_deg is not None and len(spec.routing) == 1:    # the hand's own travel over the range
+        ratio_deg = spec.travel_deg * DEG / (j.max_deg - j.min_deg)
+    elif ratio_deg is None:
         ratio_deg = (cal.max_ticks - cal.min_ticks) * (2.0 * math.pi / spec.ticks_per_rev) / (j.max_deg - j.min_deg)
     ratio = ratio_deg / DEG                     # motor rad per joint rad
     first = spec.routing[0][1]

@@ -16,9 +16,11 @@ next, ``load`` the triggering load at a start, the peak at an end), written with
 """
 from __future__ import annotations
 
+import csv
 import io
 import os
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from controller.formats.safe_write import create_exclusive
 from controller.names import CHANNELS
@@ -34,6 +36,16 @@ def events_path(record_path: str) -> str:
     """``run.csv`` -> ``run.events.csv`` (the back-off events beside a record)."""
     stem = record_path[:-4] if record_path.lower().endswith(".csv") else record_path
     return stem + ".events.csv"
+
+
+def goals_outside_limits(path: str | os.PathLike[str], limits: dict[int, tuple[int, int]]) -> int:
+    """How many goals in a ``--record`` CSV lie outside their servo's ``(min, max)`` ticks (0 in every
+    run handctl makes: the check of a recording against the calibration)."""
+    with Path(path).open(newline="") as fh:
+        rows = csv.reader(fh)
+        header = next(rows)
+        cols = [(header.index(f"servo{sid}.goal"), lo, hi) for sid, (lo, hi) in limits.items()]
+        return sum(1 for row in rows for col, lo, hi in cols if not lo <= int(row[col]) <= hi)
 
 
 def record_header(servo_ids: Sequence[int], channels: Sequence[str] = CHANNELS) -> list[str]:
