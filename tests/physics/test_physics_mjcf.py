@@ -129,7 +129,7 @@ def _indeterminate(plant, bus) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize("hand", [HAND, *[pytest.param(h, marks=pytest.mark.slow) for h in LINEAR_HANDS]],
+@pytest.mark.parametrize("hand", [HAND, LINEAR_HANDS[0], *[pytest.param(h, marks=pytest.mark.slow) for h in LINEAR_HANDS[1:]]],
                          ids=lambda p: p.name)
 def test_static_equilibria_match_the_quasi_static_plant_within_half_a_degree(hand):
     sim = load_hand_sim(hand)
@@ -253,6 +253,11 @@ def test_orca_and_hopejr_export_with_their_joints_servos_and_limits(tmp_path, ha
         adr, num = model.tendon_adr[a], model.tendon_num[a]
         crossed = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, model.wrap_objid[adr + k]) for k in range(num)]
         assert crossed == [mjcf_name(ch) for ch, _ in spec.routing]
+        lo, hi = model.actuator_forcerange[a]
+        if spec.transmission.value == "linear":      # a 1:1 servo's link pulls both ways, as the emulator's
+            assert lo < 0 and hi == pytest.approx(-lo)
+        else:
+            assert lo < 0 and hi == 0
         if spec.transmission.value == "coupled":     # HopeJr's pip_dip: the dip's arm in its 2/3 share
             coef = [-model.wrap_prm[adr + k] for k in range(num)]
             assert coef[1] / coef[0] == pytest.approx(spec.routing[1][1] / spec.routing[0][1])
