@@ -25,6 +25,8 @@ import enum
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 TIMESTEP_S = 0.0005
@@ -56,7 +58,9 @@ class Axis(enum.Enum):
 # joint name -> (axis kind, bone it moves); abduction joints share the next flexion joint's bone
 BONE_OF = {"cmc": "metacarpal", "mcp": "proximal", "pip": "middle", "dip": "distal", "ip": "distal"}
 ABDUCTION_JOINTS = frozenset({"abd", "dev"})
-AXIS_VECTOR = {Axis.FLEXION: (1.0, 0.0, 0.0), Axis.ABDUCTION: (0.0, 1.0, 0.0)}
+# right hand: flexion curls toward the palm face (−y); positive abduction turns toward the little finger
+# (−x; docs/hands.md, both sides alike: the left mirrors the axes)
+AXIS_VECTOR = {Axis.FLEXION: (1.0, 0.0, 0.0), Axis.ABDUCTION: (0.0, -1.0, 0.0)}
 
 
 def mjcf_name(channel: str) -> str:
@@ -66,6 +70,32 @@ def mjcf_name(channel: str) -> str:
 
 def joint_axis(joint: str) -> Axis:
     return Axis.ABDUCTION if joint in ABDUCTION_JOINTS else Axis.FLEXION
+
+
+WRIST = "wrist"                # its joints turn the palm itself (about the palm's base), no bones
+NOMINAL_BONES = Path(__file__).with_name("nominal_bones.yaml")
+
+
+@cache
+def _nominal() -> dict:
+    from firmware_sim.yamlfile import load_yaml
+
+    data = load_yaml(NOMINAL_BONES)
+    return data if isinstance(data, dict) else {}
+
+
+def nominal_bones(finger: str, joints: Sequence[str]) -> tuple[float, ...]:
+    """Bone lengths (m) for a finger the config gives no geometry (nominal_bones.yaml): one per
+    flexion joint; none for the wrist."""
+    flexing = sum(1 for j in joints if joint_axis(j) is Axis.FLEXION)
+    if finger == WRIST or flexing == 0:
+        return ()
+    data = _nominal()
+    entry = data.get("fingers", {}).get(finger, {})
+    length = float(entry.get("length_mm", data.get("default_length_mm", 75))) / 1000.0
+    ratios = data.get("ratios", {}).get(flexing) or [1] * flexing
+    total = float(sum(ratios))
+    return tuple(length * float(r) / total for r in ratios)
 
 
 @dataclass(frozen=True)
@@ -91,6 +121,15 @@ class ServoDesc:
     pulley_m: float
     excursion_m: tuple[float, float]        # reeled-in range the calibration allows (min, max)
     force_max_n: float                      # stall torque / pulley radius
+    stiffness_n_per_m: float | None = None  # a two-way link's (a 1:1 servo); None: a tendon, the hand's K
+
+    @property
+    def two_way(self) -> bool:
+        """A 1:1 servo's link pulls both ways (the plant's antagonistic pair): it pushes as well."""
+        return self.stiffness_n_per_m is not None
+
+    def stiffness(self, desc: HandDesc) -> float:
+        return desc.tendon_stiffness_n_per_m if self.stiffness_n_per_m is None else self.stiffness_n_per_m
 
 
 @dataclass(frozen=True)
@@ -138,7 +177,7 @@ def tendon_stiffness_at(desc: HandDesc) -> dict[str, float]:
     out = {j.channel: 0.0 for j in desc.joints()}
     for s in desc.servos:
         for ch, arm in s.arms_m:
-            out[ch] += desc.tendon_stiffness_n_per_m * arm * arm
+            out[ch] += s.stiffness(desc) * arm * arm
     return out
 
 
@@ -149,12 +188,14 @@ def excursion_m(pulley_mm: float, ticks: float, zero_ticks: float, direction: in
 
 def servo_desc(servo_id: int, channel: str, arms_mm: Sequence[tuple[str, float]], pulley_mm: float,
                direction: int, ticks_per_rev: float, zero: float, lo_ticks: float, hi_ticks: float,
-               stall_nm: float) -> ServoDesc:
-    """A servo from config units (mm, ticks, N·m) — the one conversion both packages use."""
+               stall_nm: float, link_n_per_mm: float | None = None) -> ServoDesc:
+    """A servo from config units (mm, ticks, N·m) — the one conversion both packages use;
+    `link_n_per_mm`: a 1:1 servo's two-way link stiffness (None: a tendon)."""
     a = excursion_m(pulley_mm, lo_ticks, zero, direction, ticks_per_rev)
     b = excursion_m(pulley_mm, hi_ticks, zero, direction, ticks_per_rev)
     return ServoDesc(servo_id, channel, tuple((ch, arm / 1000.0) for ch, arm in arms_mm), pulley_mm / 1000.0,
-                     (min(a, b), max(a, b)), stall_nm / (pulley_mm / 1000.0))
+                     (min(a, b), max(a, b)), stall_nm / (pulley_mm / 1000.0),
+                     None if link_n_per_mm is None else link_n_per_mm * 1000.0)
 
 
 # ------------------------------------------------------------------------------------ objects
@@ -295,7 +336,7 @@ def _finger_layout(desc: HandDesc) -> dict[str, tuple[tuple[float, float, float]
 
     Palm in the x-z plane, its face toward −y, fingers along +z, thumb on the +x side; the long
     fingers stand in a row on the palm's top edge, the thumb on its side, turned across the palm."""
-    longs = [f for f in desc.fingers if f.name not in ("thumb", "wrist")]
+    longs = [f for f in desc.fingers if f.name not in ("thumb", WRIST)]
     n = len(longs)
     top = palm_length(desc)
     out: dict[str, tuple[tuple[float, float, float], tuple[float, ...]]] = {}
@@ -313,7 +354,7 @@ def _finger_layout(desc: HandDesc) -> dict[str, tuple[tuple[float, float, float]
 
 
 def palm_length(desc: HandDesc) -> float:
-    longest = max((sum(f.bones_m) for f in desc.fingers if f.name != "wrist"), default=0.06)
+    longest = max((sum(f.bones_m) for f in desc.fingers if f.name != WRIST), default=0.06)
     return PALM_OVER_FINGER * longest
 
 
@@ -328,6 +369,7 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     side = desc.side.value
     springs = joint_springs(desc)
     inertia = joint_inertia(desc, timestep)
+    carried = carried_inertia(desc)
     cls = f"handctl_{side}"
     x = _Xml()
     x.open("mujoco", model=f"{desc.name} ({side} hand)")
@@ -367,6 +409,10 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     top = palm_length(desc)
     layout = _finger_layout(desc)
     x.open("body", name="palm", childclass=cls, pos="0 0 0")
+    for f in desc.fingers:
+        if f.name == WRIST:                 # the wrist turns the palm about its base
+            for j in f.joints:
+                _joint(x, j, springs, inertia, carried)
     half = (0.5 * (max(4, len(layout)) * FINGER_PITCH_M), 0.5 * PALM_THICKNESS_M, 0.5 * top)
     x.leaf("geom", name="palm_visual", class_="visual", type="box", size=_fmt(*half), pos=_fmt(0, 0, 0.5 * top))
     x.leaf("geom", name="palm_collision", class_="collision", type="box", size=_fmt(*half),
@@ -374,7 +420,7 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     for f in desc.fingers:
         if f.name in layout:
             pos, quat = layout[f.name]
-            _finger(x, f, pos, quat, mirror, springs, inertia)
+            _finger(x, f, pos, quat, mirror, springs, inertia, carried)
     x.close("body")
     for i, o in enumerate(objects):
         _object(x, o, i, mirror)
@@ -390,11 +436,16 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
 
     x.open("actuator")
     for s in desc.servos:
-        x.comment(f"servo {s.id}: ctrl = tendon reeled in (m), force = -tension (N)")
+        ks = s.stiffness(desc)
+        if s.two_way:       # a 1:1 servo's link pushes too: stiffer, and its force range is both ways
+            x.comment(f"servo {s.id}: ctrl = link reeled in (m), force = -tension (N), both ways")
+        else:
+            x.comment(f"servo {s.id}: ctrl = tendon reeled in (m), force = -tension (N)")
         x.leaf("general", name=f"{mjcf_name(s.channel)}_act", class_="tendon_servo",
                tendon=f"{mjcf_name(s.channel)}_tendon", ctrlrange=_fmt(*s.excursion_m),
-               forcerange=_fmt(-s.force_max_n, 0.0),
-               biasprm=_fmt(-desc.preload_n, -k, -tendon_damping(desc, s, inertia)))
+               forcerange=_fmt(-s.force_max_n, s.force_max_n if s.two_way else 0.0),
+               gainprm=_fmt(-ks) if s.two_way else None,
+               biasprm=_fmt(-desc.preload_n, -ks, -tendon_damping(desc, s, inertia)))
     x.close("actuator")
 
     x.open("sensor")
@@ -407,27 +458,40 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     return "\n".join(x.lines) + "\n"
 
 
+def _bodies(f: FingerDesc) -> list[tuple[JointDesc, list[JointDesc]]]:
+    """The finger's bodies: each flexion joint with the joints that turn its bone. An abduction joint
+    shares the bone of the flexion joint before it (the thumb's cmc + abd: a two-axis base), or of the
+    next one when it comes first (a long finger's abd + mcp)."""
+    out: list[tuple[JointDesc, list[JointDesc]]] = []
+    pending: list[JointDesc] = []
+    for j in f.joints:
+        if joint_axis(j.channel.split(".", 1)[1]) is Axis.ABDUCTION:
+            if out:
+                out[-1][1].append(j)
+            else:
+                pending.append(j)
+            continue
+        out.append((j, [*pending, j]))
+        pending = []
+    return out
+
+
 def _finger(x: _Xml, f: FingerDesc, pos: Sequence[float], quat: Sequence[float], mirror: _Mirror,
-            springs: dict[str, Spring], inertia: dict[str, float]) -> None:
-    pending: list[JointDesc] = []      # abduction joints wait for the bone they turn
+            springs: dict[str, Spring], inertia: dict[str, float], carried: dict[str, float]) -> None:
     depth = 0
     bones = iter(f.bones_m)
     here = tuple(pos)
     orient: Sequence[float] | None = quat
-    for j in f.joints:
+    for j, moved_by in _bodies(f):
         joint = j.channel.split(".", 1)[1]
-        if joint_axis(joint) is Axis.ABDUCTION:
-            pending.append(j)
-            continue
         length = next(bones, 0.02)
         body = f"{f.name}_{BONE_OF.get(joint, joint + '_link')}"
         attrs: dict[str, object] = {"name": body, "pos": _fmt(*mirror.pos(here))}
         if orient is not None and tuple(orient) != (1.0, 0.0, 0.0, 0.0):
             attrs["quat"] = _fmt(*mirror.quat(orient))
         x.open("body", **attrs)
-        for jj in [*pending, j]:
-            _joint(x, jj, springs, inertia)
-        pending = []
+        for jj in moved_by:
+            _joint(x, jj, springs, inertia, carried)
         r = _bone_radius(length)
         for kind in ("visual", "collision"):
             x.leaf("geom", name=f"{body}_{kind}", class_=kind, type="capsule",
@@ -454,13 +518,50 @@ def tendon_damping(desc: HandDesc, servo: ServoDesc, inertia: dict[str, float]) 
     """Damping along a tendon (N·s/m), TENDON_DAMPING_RATIO of critical on the joints it moves; it
     acts only while the tendon is taut (the actuator force is clamped at 0 when slack)."""
     mobility = sum(arm * arm / inertia[ch] for ch, arm in servo.arms_m)
-    return 2.0 * TENDON_DAMPING_RATIO * math.sqrt(desc.tendon_stiffness_n_per_m / mobility)
+    return 2.0 * TENDON_DAMPING_RATIO * math.sqrt(servo.stiffness(desc) / mobility)
 
 
-def _joint(x: _Xml, j: JointDesc, springs: dict[str, Spring], inertia: dict[str, float]) -> None:
+def _capsule_mass(length: float) -> float:
+    r = _bone_radius(length)
+    return DENSITY * (math.pi * r * r * length + 4.0 / 3.0 * math.pi * r ** 3)
+
+
+def carried_inertia(desc: HandDesc) -> dict[str, float]:
+    """What each joint turns, as inertia about it (kg·m², the hand straight): the bones beyond it,
+    and for the wrist the palm and every finger. A joint held by its spring alone (a slack 1:1
+    tendon, an abduction between two opposed tendons, the wrist) is damped against this, not only
+    against its armature, so that it settles as the quasi-static plant assumes instead of ringing."""
+    out: dict[str, float] = {}
+    for f in desc.fingers:
+        if f.name == WRIST:
+            continue
+        masses = [_capsule_mass(b) for b in f.bones_m]
+        for k, (_flexion, moved_by) in enumerate(_bodies(f)):
+            reach, inertia = 0.0, 0.0
+            for b, m in zip(f.bones_m[k:], masses[k:], strict=False):
+                inertia += m * (reach + 0.5 * b) ** 2
+                reach += b
+            for jj in moved_by:
+                out[jj.channel] = inertia
+    wrist = [f for f in desc.fingers if f.name == WRIST]
+    if wrist:
+        top = palm_length(desc)
+        width = max(4, len(_finger_layout(desc))) * FINGER_PITCH_M
+        inertia = DENSITY * width * PALM_THICKNESS_M * top * (top / 2.0) ** 2
+        for f in desc.fingers:
+            if f.name != WRIST:
+                inertia += sum(_capsule_mass(b) for b in f.bones_m) * (top + 0.5 * sum(f.bones_m)) ** 2
+        for j in wrist[0].joints:
+            out[j.channel] = inertia
+    return out
+
+
+def _joint(x: _Xml, j: JointDesc, springs: dict[str, Spring], inertia: dict[str, float],
+           carried: dict[str, float]) -> None:
     spring = springs[j.channel]
     armature = inertia[j.channel]
-    damping = 2.0 * DAMPING_RATIO * math.sqrt(spring.k_nm_per_rad * armature)   # the spring alone
+    # critical for the spring alone (a limp joint) with what the joint carries
+    damping = 2.0 * DAMPING_RATIO * math.sqrt(spring.k_nm_per_rad * (armature + carried.get(j.channel, 0.0)))
     axis = joint_axis(j.channel.split(".", 1)[1])
     x.leaf("joint", name=mjcf_name(j.channel), class_=axis.value, range=_fmt(j.lo_rad, j.hi_rad),
            stiffness=_fmt(spring.k_nm_per_rad), springref=_fmt(spring.springref),

@@ -12,6 +12,7 @@ import argparse
 from typing import Any
 
 from controller.commands._flags import add_ignore_missing
+from controller.commands._viewer import add_view_flags
 from controller.errors import UserError
 
 DESCRIPTION = """\
@@ -57,7 +58,17 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sim-faults", metavar="SPEC",
                    help="built-in emulator only: inject faults, e.g. 'spasm:joint=index.pip,from=40,to=70,gain=20'")
     add_ignore_missing(p)
+    add_view_flags(p)
     p.set_defaults(func=run)
+
+
+def _view_opener(args: argparse.Namespace) -> Any:
+    """``--view``: how the session opens its live view once the hand is loaded (None without it)."""
+    if not args.view:
+        return None
+    from controller.commands._viewer import open_live_view
+
+    return lambda setup, title: open_live_view(args, setup, title)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
     opts = SessionOptions(script=args.script, profile=args.profile, port=args.port, protocol=args.protocol,
                           baud=args.baud, hand=args.hand, calibration=args.calibration, log_dir=args.log,
                           resume=args.resume, speed=args.speed, rate=args.rate, check=args.check,
-                          sim_faults=args.sim_faults, keys=not args.no_keys, bench=args.bench)
+                          sim_faults=args.sim_faults, keys=not args.no_keys, bench=args.bench,
+                          view=_view_opener(args))
     from controller.motion.gesture import ignoring_missing
 
     with ignoring_missing(args.ignore_missing):   # the gesture blocks are loaded as the session is planned
