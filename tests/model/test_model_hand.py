@@ -214,8 +214,6 @@ def test_validate_command_reports_a_bad_hand(tmp_path):
     bad.write_text(BASE.replace("{u0: \"3/11\", min_deg: -20", "{u0: 1.2, min_deg: -20"))
     proc = subprocess.run([sys.executable, "-m", "controller", "validate", str(bad)], capture_output=True,
                           text=True, cwd=ROOT, timeout=60)
-    if "invalid choice: 'validate'" in proc.stderr:
-        pytest.skip("the validate command is not on main yet")
     assert proc.returncode == 1
     assert f"{bad}:{line_of(bad.read_text(), 'u0: 1.2')}: u0 must lie strictly between 0 and 1" in proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr
