@@ -126,8 +126,8 @@ class Segment:
         return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
 
     def many(self, t: np.ndarray) -> np.ndarray:
-        """Vectorized :meth:`at`."""
-        return np.clip(self.raw_many(np.clip(t, 0.0, self.duration)), 0.0, 1.0)
+        """Vectorized :meth:`at` (``maximum``/``minimum`` are ``np.clip`` without its Python wrapper's cost)."""
+        return np.minimum(np.maximum(self.raw_many(np.minimum(np.maximum(t, 0.0), self.duration)), 0.0), 1.0)
 
     @property
     def shape_name(self) -> str:
@@ -196,7 +196,7 @@ class EndpointSegment(Segment):
         return (1.0 - w) * self.a + w * self.b
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
-        s = np.clip(t / self.duration, 0.0, 1.0)
+        s = np.minimum(np.maximum(t / self.duration, 0.0), 1.0)
         w = self.w_many(s)
         return (1.0 - w) * self.a + w * self.b
 
@@ -558,9 +558,9 @@ class Keyframes(Segment):
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         xs = self._xs
-        i = np.clip(np.searchsorted(xs, t, side="right") - 1, 0, len(xs) - 2)
+        i = np.minimum(np.maximum(np.searchsorted(xs, t, side="right") - 1, 0), len(xs) - 2)
         h = self._hs[i]
-        s = np.clip((t - xs[i]) / h, 0.0, 1.0)
+        s = np.minimum(np.maximum((t - xs[i]) / h, 0.0), 1.0)
         out = _hermite(s, h, self._ys[i], self._ys[i + 1], self._ms[i], self._ms[i + 1])
         out = np.where(t >= xs[-1], self.ys[-1], out)
         return np.where(t <= 0.0, self.ys[0], out)
