@@ -107,6 +107,7 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
     from controller.model.pose import Pose
     from controller.motion.load import load_motion
     from controller.play.config import load_play_setup
+    from controller.play.ending import RunOutcome, run_loop
     from controller.play.loop import LoopConfig, MotionSource, RealtimeLoop, VirtualClock
     from controller.play.status import StatusLine
     from controller.play.target import target_bus
@@ -134,7 +135,7 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
     if recorder is not None:
         recorder.watch(policy.backoff_log, args.force)
     status = None if args.dry_run else StatusLine.for_stream(sys.stderr)
-    result = None
+    outcome = RunOutcome()
     try:
         with target_bus(hand, setup.mapping, args.port, args.protocol, args.baud, dry_run=args.dry_run,
                         sim_faults=args.sim_faults, clock=clock) as (bus, what):
@@ -145,21 +146,17 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
             nominal = setup.nominal_note(args.port)
             if nominal:
                 print(f"handctl: note: {nominal}", file=sys.stderr)
-            endings.settle()    # from here the run's own end handles every signal
-            with endings.listen(lambda ending: loop.request_stop(ending.value)):
-                try:
-                    result = loop.run(source)
-                except BaseException as err:   # the hand is safe; the stats of the run still get written
-                    result = getattr(err, "result", None)
-                    raise
+            run_loop(loop, source, endings, outcome)
     finally:
         if recorder is not None:
             recorder.close()
         if view is not None:
             view.close()
+        result = outcome.result
         if result is not None:
             _report(result, args.stats, args.force, policy.backoff_log.summary())
-    return result.exit_code
+    assert outcome.result is not None   # run_loop returned or raised
+    return outcome.result.exit_code
 
 
 def _open_recorder(path: str, setup: Any, force: bool) -> Any:

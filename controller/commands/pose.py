@@ -145,6 +145,7 @@ def _move(args: argparse.Namespace, setup: Any, joints: list[float], active: tup
 def _hold(args: argparse.Namespace, setup: Any, joints: list[float], active: tuple[str, ...], endings: Any) -> int:
     """``play``'s run with a constant source: the same loop, signals and ending."""
     from controller.commands.play import _report
+    from controller.play.ending import RunOutcome, run_loop
     from controller.play.loop import LoopConfig, RealtimeLoop, VirtualClock
     from controller.play.status import StatusLine
     from controller.play.target import target_bus
@@ -159,7 +160,7 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], active: tup
     clock = VirtualClock() if args.dry_run else None
     status = None if args.dry_run else StatusLine.for_stream(sys.stderr)
     policy = setup.safety_policy()
-    result = None
+    outcome = RunOutcome()
     out = sys.stderr if args.goals_json == "-" else None
     try:
         with target_bus(hand, setup.mapping, args.port, args.protocol, args.baud, dry_run=args.dry_run,
@@ -170,16 +171,12 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], active: tup
             nominal = setup.nominal_note(args.port)
             if nominal:
                 print(f"handctl: note: {nominal}", file=sys.stderr)
-            endings.settle()
-            with endings.listen(lambda ending: loop.request_stop(ending.value)):
-                try:
-                    result = loop.run(source)
-                except BaseException as err:   # the hand is safe; still say how the run went
-                    result = getattr(err, "result", None)
-                    raise
+            run_loop(loop, source, endings, outcome)
     finally:
         if view is not None:
             view.close()
+        result = outcome.result
         if result is not None:
             _report(result, None, backoff=policy.backoff_log.summary())
-    return result.exit_code
+    assert outcome.result is not None   # run_loop returned or raised
+    return outcome.result.exit_code

@@ -146,6 +146,7 @@ def _feed(kind: str, where: Any, args: argparse.Namespace) -> tuple[Any, Any]:
 def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> int:
     from controller.commands.play import _open_recorder, _report
     from controller.play.config import load_play_setup
+    from controller.play.ending import RunOutcome, run_loop
     from controller.play.loop import LoopConfig, RealtimeLoop
     from controller.play.target import target_bus
     from controller.teleop.pipeline import Pipeline
@@ -174,7 +175,7 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
     if status is not None:
         status.source = source
     policy = setup.safety_policy()
-    result = None
+    outcome = RunOutcome()
     what_in = f"camera {where}" if kind == "camera" else str(where)
     try:
         with target_bus(hand, setup.mapping, args.port, args.protocol, args.baud) as (bus, what):
@@ -188,24 +189,20 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
             nominal = setup.nominal_note(args.port)
             if nominal:
                 print(f"handctl: note: {nominal}", file=sys.stderr)
-            endings.settle()
-            with endings.listen(lambda ending: loop.request_stop(ending.value)):
-                try:
-                    result = loop.run(loop_source)
-                except BaseException as err:
-                    result = getattr(err, "result", None)
-                    raise
+            run_loop(loop, loop_source, endings, outcome)
     finally:
         feed.close()
         if view is not None:
             view.close()
         if recorder is not None:
             recorder.close()
+        result = outcome.result
         if result is not None:
             print(f"handctl: teleop: {teleop_numbers(source)}; {pipeline.dropouts} frame(s) without a hand, "
                   f"{pipeline.rejected} below score {settings.min_score:g}", file=sys.stderr)
             _report(result, None, backoff=policy.backoff_log.summary())
-    return result.exit_code
+    assert outcome.result is not None   # run_loop returned or raised
+    return outcome.result.exit_code
 
 
 def _rest_pose(setup: Any, retarget: Any) -> list[float]:

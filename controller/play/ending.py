@@ -17,11 +17,17 @@ import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from enum import Enum
 from types import FrameType
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from controller.errors import EXIT_BUS_FAULT, EXIT_INVALID, EXIT_OK, BusFault
+
+if TYPE_CHECKING:
+    from controller.play.loop import RealtimeLoop
+    from controller.play.loop_config import LoopResult
+    from controller.play.source import Source
 
 
 class Ending(str, Enum):
@@ -165,6 +171,26 @@ class SignalEndings:
         """Raise ``Stopped`` if a stop signal has come (for loops that poll instead of listening)."""
         if self.first is not None:
             raise Stopped(self.first)
+
+
+@dataclass
+class RunOutcome:
+    """A run's result, kept however the run ends (an exception out of it carries the result)."""
+
+    result: LoopResult | None = None
+
+
+def run_loop(loop: RealtimeLoop, source: Source, endings: SignalEndings, outcome: RunOutcome) -> LoopResult | None:
+    """Run ``loop`` on ``source`` with every stop signal turned into its ramp to rest; ``outcome``
+    gets the result whichever way the run ends, for the command's report in its ``finally``."""
+    endings.settle()    # from here the run's own end handles every signal
+    with endings.listen(lambda ending: loop.request_stop(ending.value)):
+        try:
+            outcome.result = loop.run(source)
+        except BaseException as err:   # the hand is safe; the stats of the run are still reported
+            outcome.result = getattr(err, "result", None)
+            raise
+    return outcome.result
 
 
 def before_motion(ending: Ending) -> str:
