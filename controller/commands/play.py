@@ -143,9 +143,7 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
                   file=sys.stderr)
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy,
                                 recorder=recorder, status=status, clock=clock)
-            nominal = setup.nominal_note(args.port)
-            if nominal:
-                print(f"handctl: note: {nominal}", file=sys.stderr)
+            setup.say_nominal(args.port, sys.stderr)
             run_loop(loop, source, endings, outcome)
     finally:
         if recorder is not None:

@@ -168,9 +168,7 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], active: tup
             hold = "until Ctrl-C" if args.hold is None else f"for {args.hold:g} s"
             print(f"handctl: holding the posture {hold} at {config.rate_hz:g} Hz on {what}", file=sys.stderr)
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy, status=status, clock=clock)
-            nominal = setup.nominal_note(args.port)
-            if nominal:
-                print(f"handctl: note: {nominal}", file=sys.stderr)
+            setup.say_nominal(args.port, sys.stderr)
             run_loop(loop, source, endings, outcome)
     finally:
         if view is not None:

@@ -186,9 +186,7 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
             print(f"handctl: teleop from {what_in} at {config.rate_hz:g} Hz on {what} ({filt}; hold "
                   f"{1e3 * settings.hold_s:g} ms)", file=sys.stderr)
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy, recorder=recorder, status=status)
-            nominal = setup.nominal_note(args.port)
-            if nominal:
-                print(f"handctl: note: {nominal}", file=sys.stderr)
+            setup.say_nominal(args.port, sys.stderr)
             run_loop(loop, loop_source, endings, outcome)
     finally:
         feed.close()

@@ -13,7 +13,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TextIO
 
 from controller.play.safety import SafetyConfig, SafetyPolicy
 from controller.play.target import BusSection
@@ -47,6 +47,12 @@ class PlaySetup:
         self.safety = dataclasses.replace(self.safety, slack_load=0.0)
         return (f"bench mode: the slack check (broken tendon) is off (safety.slack_load {was:g} -> 0); every other "
                 f"check stays on")
+
+    def say_nominal(self, port: str | None, stream: TextIO) -> None:
+        """Print ``nominal_note`` as a ``handctl: note:`` line, when there is one."""
+        note = self.nominal_note(port)
+        if note:
+            print(f"handctl: note: {note}", file=stream)
 
     def nominal_note(self, port: str | None) -> str | None:
         """On a real port with the shipped, never measured calibration: the line that says so and

@@ -359,9 +359,7 @@ def _run_session(opts: SessionOptions, out: TextIO, endings: SignalEndings) -> i
 
         with target_bus(prep.hand_model, setup.mapping, opts.port, opts.protocol, opts.baud,
                         sim_faults=opts.sim_faults) as (bus, where):
-            nominal = setup.nominal_note(opts.port)
-            if nominal:
-                print(f"handctl: note: {nominal}", file=out)
+            setup.say_nominal(opts.port, out)
             endings.settle()    # from here the session's own end handles every signal
             started = True
             emit(_start_event(prep, "session_resume" if prep.resume_log is not None else "session_start", opts, where))
