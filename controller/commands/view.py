@@ -8,7 +8,9 @@ panel beside the hand shows the spectrum and the constraints acting. Ctrl-C ends
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 
 from controller.commands._flags import add_ignore_missing
@@ -68,8 +70,13 @@ def run(args: argparse.Namespace) -> int:
     period = 1.0 / args.fps
     start = time.monotonic()
     t = 0.0
+    # A stop signal only sets ``stop``: the loop ends between two frames. A KeyboardInterrupt raised
+    # inside ``viewer.show`` could leave the viser server's lock held, and its stop() would then hang.
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
-        while args.for_s is None or time.monotonic() - start < args.for_s:
+        while not stop.is_set() and (args.for_s is None or time.monotonic() - start < args.for_s):
             if playing.value:
                 t = (t + period * args.speed) % (duration + period) if duration > 0 else 0.0
                 slider.value = min(t, duration)
@@ -78,9 +85,9 @@ def run(args: argparse.Namespace) -> int:
             k = min(len(rendered.t) - 1, max(0, round(t * args.fps)))
             viewer.show(Frame(float(rendered.t[k]), rendered.theta[k].tolist(), rendered.u[k].tolist(),
                               pose.active_names(rendered.acted[k]), None, motion.name))
-            time.sleep(period)
-    except KeyboardInterrupt:
-        pass
+            stop.wait(period)
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         viewer.close()
     return 0
