@@ -586,6 +586,7 @@ class Track:
     """One channel's segments laid end to end, from local time 0 to ``end``; holds its end value after."""
 
     __slots__ = ("_spans", "_starts", "end", "end_value", "segments", "span", "start_value", "starts")
+    span: tuple[float, float, Callable[[float], float], float, Callable[[float], float]]
 
     def __init__(self, segments: Sequence[Segment]) -> None:
         if not segments:
@@ -602,20 +603,27 @@ class Track:
         # (start, next start, segment.at) per segment: the realtime tick's time moves forward, so the
         # segment of the last call is tried first and the bisection only runs when t leaves it
         bounds = [*starts[1:], self.end]
-        self._spans = [(a, b, seg.at) for a, b, seg in zip(starts, bounds, self.segments, strict=True)]
-        self.span = self._spans[0]       # (start, next start, at) of the last call's segment
+        self._spans = [(a, b, seg.raw, seg.duration, seg.at)
+                       for a, b, seg in zip(starts, bounds, self.segments, strict=True)]
+        self.span = self._spans[0]       # (start, next start, raw, duration, at) of the last call's segment
 
     def at(self, t: float) -> float:
-        lo, hi, seg_at = self.span
-        if lo < t < hi or (t == lo and 0.0 < lo < hi):   # the same segment bisect_right would pick
-            return seg_at(t - lo)
+        lo, hi, raw, duration, _ = self.span
+        if lo < t < hi:
+            # Segment.at inlined (the tick path: one call, not three): local time held at the
+            # segment's end, the formula, the value clipped to [0, 1]
+            x = t - lo
+            v = raw(x if x < duration else duration)
+            return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+        if t == lo and 0.0 < lo < hi:    # the same segment bisect_right would pick
+            return self.span[4](0.0)
         if t >= self.end:
             return self.end_value
         if t <= 0.0:
             return self.start_value
         i = bisect_right(self.starts, t) - 1
         self.span = span = self._spans[i]
-        return span[2](t - span[0])
+        return span[4](t - span[0])
 
     def many(self, t: np.ndarray, ascending: bool = False) -> np.ndarray:
         """Vectorized :meth:`at` over a 1-D array; ``ascending=True`` promises ``t`` is sorted (faster)."""

@@ -96,7 +96,13 @@ class Gesture:
         local = t * self.speed
         out = self._base[:]
         for i, track in self._indexed:
-            out[i] = track.at(local)
+            lo, hi, raw, duration, _ = track.span     # Track.at's common case inlined: one call per channel
+            if lo < local < hi:
+                x = local - lo
+                v = raw(x if x < duration else duration)
+                out[i] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+            else:
+                out[i] = track.at(local)
         return out
 
     def sample_many(self, ts: Any) -> np.ndarray:
