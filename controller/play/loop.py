@@ -242,8 +242,9 @@ class RealtimeLoop:
         self.slew = SlewLimiter(self.max_speed_dps, theta0)
         self._command = list(theta0)
         hold, _ = self.mapping.clamp(positions)
-        self.guard.write_goals(dict(zip(self.ids, hold, strict=True)))  # hold where it is, so torque-on cannot jump
-        self.pipe.last_goals = dict(zip(self.ids, hold, strict=True))
+        hold_goals = dict(zip(self.ids, hold, strict=True))
+        self.guard.write_goals(hold_goals)  # hold where it is, so torque-on cannot jump
+        self.pipe.last_goals = hold_goals
         state = self.state
         state.torque_on = True  # from here on every exit path ends with the exit action
         self.bus.set_torque(self.ids, True)
@@ -509,20 +510,22 @@ class RealtimeLoop:
         ahead.waited = True
         if getattr(self._source, "reacts_to_feedback", False):
             return   # sampled after this read instead (in the slack, or at the deadline)
+        self._work_ahead(ahead.due)
+
+    def _work_ahead(self, due: float) -> None:
+        """The last read's Feedback, the sample for the slot at ``due`` and the command prepared from
+        it, so that at the deadline only the write remains."""
         self._digest()
-        self._prefetch(ahead.due)
+        self._prefetch(due)
         if self.config.prepare_ahead:
-            ahead.prepare(self.slew, self._command, self.config.period_s)
+            self._ahead.prepare(self.slew, self._command, self.config.period_s)
 
     def _idle(self, due: float) -> None:
         """The slack before a deadline: the next sample and command, the recorder, the status line."""
         clock = self.clock
         margin = self.config.spin_s + 0.0004
         if self._ahead.sample is None and clock.now() + margin < due:
-            self._digest()
-            self._prefetch(due)
-            if self.config.prepare_ahead:
-                self._ahead.prepare(self.slew, self._command, self.config.period_s)   # at the deadline only the write remains
+            self._work_ahead(due)
         rec = self.recorder
         if rec is not None:
             while rec.pending and clock.now() + margin < due:

@@ -35,10 +35,6 @@ class RunState:
     t_motion0: float = 0.0                     # the deadline at motion time 0 (after the startup ramp)
     startup_slots: int = 0
 
-    @property
-    def stopping_or_done(self) -> bool:
-        return self.phase in (Phase.STOPPING, Phase.DONE)
-
 
 @dataclass
 class RunCounters:

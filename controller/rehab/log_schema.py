@@ -58,8 +58,9 @@ def _check_of(hint: Any) -> tuple[Check, str]:
     if hint in _SCALARS:
         return _SCALARS[hint]
     if origin in (Union, types.UnionType):
-        checks = [_check_of(a)[0] for a in args]
-        named = [_check_of(a)[1] for a in args if a is not type(None)]
+        parts = [(_check_of(a), a) for a in args]
+        checks = [check for (check, _), _ in parts]
+        named = [what for (_, what), a in parts if a is not type(None)]
         return (lambda v: any(c(v) for c in checks)), " or ".join(named)
     if origin is list:
         item, what = _check_of(args[0])
