@@ -166,3 +166,16 @@ class RawClient:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+# one of each kind of malformed command, with the kind serve counts it as (the last: a 10 MB payload)
+MALFORMED = [
+    ("not_json", b"{joints: index.mcp}"),
+    ("not_object", b"[1, 2, 3]"),
+    ("unknown_channel", b'{"joints": {"index.knuckle": 10}}'),
+    ("bad_value", b'{"joints": {"index.mcp": NaN}}'),
+    ("bad_value", b'{"joints": {"index.mcp": 1e308}}'),
+    ("bad_value", b'{"joints": {"index.mcp": "ten"}}'),
+    ("unknown_field", b'{"joints": {"index.mcp": 10}, "speed": 3}'),
+    ("too_large", b'{"joints": {"index.mcp": 10}, "pad": "' + b"x" * (10 * 1024 * 1024) + b'"}'),
+]

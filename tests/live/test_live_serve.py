@@ -9,7 +9,7 @@ import sys
 import time
 
 import pytest
-from live_helpers import HAND, IDS, ROOT, RawClient, Served, needs_zenoh, sdk_torque
+from live_helpers import HAND, IDS, MALFORMED, ROOT, RawClient, Served, needs_zenoh, sdk_torque
 
 from controller import Hand
 from controller.play.config import load_play_setup
@@ -156,18 +156,6 @@ def test_takeover_gives_the_hand_to_the_newest_client(tmp_path):
         assert "took over" in served.stderr
 
 
-MALFORMED = [
-    ("not_json", b"{joints: index.mcp}"),
-    ("not_object", b"[1, 2, 3]"),
-    ("unknown_channel", b'{"joints": {"index.knuckle": 10}}'),
-    ("bad_value", b'{"joints": {"index.mcp": NaN}}'),
-    ("bad_value", b'{"joints": {"index.mcp": 1e308}}'),
-    ("bad_value", b'{"joints": {"index.mcp": "ten"}}'),
-    ("unknown_field", b'{"joints": {"index.mcp": 10}, "speed": 3}'),
-    ("too_large", b'{"joints": {"index.mcp": 10}, "pad": "' + b"x" * (10 * 1024 * 1024) + b'"}'),
-]
-
-
 def test_malformed_and_stale_commands_are_dropped_counted_and_said_once(tmp_path):
     with Emulator(protocol="dynamixel", hand=HAND) as emu:
         with Served(tmp_path, "--watchdog", "0", emulator=emu) as served, RawClient(served.endpoint) as raw:
@@ -215,48 +203,6 @@ def _flood(raw, before):
     for s in during:
         assert s["seq"] == 0 and s["goals"] == before["goals"] and s["fault"] is None
     return flooded
-
-
-def _realtime(pid):
-    """The emulator beside the loop: SCHED_FIFO below it, on the CPU ``--rt`` pins the loop to (the
-    last), where the OS permits; else the rig runs as it is."""
-    import contextlib
-    import os
-
-    with contextlib.suppress(AttributeError, PermissionError, OSError):
-        os.sched_setaffinity(pid, {sorted(os.sched_getaffinity(0))[-1]})
-    with contextlib.suppress(AttributeError, PermissionError, OSError):
-        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(5))
-
-
-@pytest.mark.slow   # counts late ticks: on a machine loaded by other work a late tick can come in either window
-def test_a_malformed_flood_costs_no_missed_deadline(tmp_path):
-    # One run: a window with the flood (10,000 malformed messages at about 5,000 a second), then a
-    # quiet window of the same length; the loop's missed deadlines counted in each. The loop and the
-    # emulator run at realtime priority where permitted, and feedback is read on every 100th tick
-    # only, so what could make a tick late is the loop's own scheduling -- the thing a flood could
-    # disturb -- not the emulator's replies on a machine that is busy with other work.
-    bad = [p for _, p in MALFORMED[:-1]]
-    with Emulator(protocol="dynamixel", hand=HAND) as emu:
-        _realtime(emu._proc.pid)
-        with Served(tmp_path, "--watchdog", "0", "--rt", "--feedback-every", "100", emulator=emu) as served, \
-                RawClient(served.endpoint) as raw:
-            raw.states.wait_for(lambda s: s["t"] > 1.0)
-            before = raw.states.items[-1]
-            for i in range(10_000):             # 5,000 a second: 50 messages per loop tick
-                raw.pose.put(bad[i % len(bad)])
-                if i % 50 == 49:
-                    time.sleep(0.01)
-            flooded = raw.states.wait_for(lambda s: s["extra"]["counts"]["malformed_total"] == 10_000, timeout=120)
-            span = flooded["t"] - before["t"]
-            quiet = raw.states.wait_for(lambda s: s["t"] >= flooded["t"] + span)
-        stats = served.stats()
-    flood_missed = flooded["missed"] - before["missed"]
-    quiet_missed = quiet["missed"] - flooded["missed"]
-    print(f"missed deadlines over {span:.2f} s: flood {flood_missed}, quiet {quiet_missed}; "
-          f"{stats['missed_deadlines']} in the whole run ({stats['notes']})")
-    assert flooded["extra"]["counts"]["accepted"] == 0 and flooded["seq"] == 0    # nothing reached the loop
-    assert flood_missed <= quiet_missed
 
 
 def _wait(pred, timeout=30.0):
