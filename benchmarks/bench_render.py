@@ -1,7 +1,8 @@
 """Vectorized render throughput: a 60 s gesture writing all 15 channels, at 1 kHz, constraints included.
 
-Target (issue 2): >= 5 million joint-samples per second. Prints the time of each stage of the
-render (sampling the curves, kinematics + dip rule, constraints, back to u), the total, the
+Targets: >= 5 million joint-samples per second (issue 2), >= 10 million (issue 14). Prints the time
+of each stage of the render (sampling the curves, kinematics + dip rule, constraints, back to u), the
+same four stages on (N, channels) arrays (the layout before issue 14's channel-major render), the total, the
 throughput, and, side by side, the same samples through the scalar tick path (on a slice, scaled),
 with the ratio. Run: .venv/bin/python benchmarks/bench_render.py
 """
@@ -76,14 +77,17 @@ def main() -> None:
     print(f"{hand.name}: gesture {g.duration:g} s, {len(g.given)} channels, {segments} segments; "
           f"{n} samples x {len(hand.channels)} joints = {joint_samples:,} joint-samples at {args.rate:g} Hz")
 
-    U = g.sample_many(t)
-    D = pose.desired_many(U)
-    TH, _ = pose.constrain_many(D)
+    # the stages as render() runs them: (channels, N) rows from sampling to u
+    U = g.sample_rows(t)
+    D = pose.desired_rows(U)
+    TH, _ = pose.constrain_rows(D)
     stages = {
-        "sample curves (sample_many)": lambda: g.sample_many(t),
-        "kinematics + dip rule": lambda: pose.desired_many(U),
-        "constraints": lambda: pose.constrain_many(D),
-        "back to u (u_from_theta)": lambda: pose.u_from_theta_many(TH),
+        "sample curves (sample_rows)": lambda: g.sample_rows(t),
+        "kinematics + dip rule": lambda: pose.desired_rows(U),
+        "constraints": lambda: pose.constrain_rows(D),
+        "back to u (u_from_theta_rows)": lambda: pose.u_from_theta_rows(TH),
+        "the same four, (N, channels) arrays": lambda: pose.u_from_theta_many(
+            pose.constrain_many(pose.desired_many(g.sample_many(t)))[0]),
     }
     print(f"\n{'stage':34s} {'best of ' + str(args.repeats):>12s} {'M joint-samples/s':>18s}")
     for label, fn in stages.items():
@@ -92,7 +96,8 @@ def main() -> None:
     total = best_of(lambda: render(g, pose, rate=args.rate), args.repeats)
     throughput = joint_samples / total
     print(f"{'render() total':34s} {total * 1e3:9.1f} ms {throughput / 1e6:18.1f}   "
-          f"(target >= 5.0: {'met' if throughput >= 5e6 else 'NOT met'})")
+          f"(target >= 5.0: {'met' if throughput >= 5e6 else 'NOT met'}; "
+          f"issue 14, >= 10.0: {'met' if throughput >= 10e6 else 'NOT met'})")
 
     # The same work through the scalar tick path, on a 2 s slice, scaled to the whole gesture.
     sl = t[: int(2 * args.rate)]

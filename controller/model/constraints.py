@@ -461,15 +461,21 @@ class Constraints:
         arr = np.asarray(theta, dtype=float)
         if arr.ndim != 2 or arr.shape[1] != len(self.channels):
             raise ValueError(f"expected an array of shape (N, {len(self.channels)}), got {arr.shape}")
-        if np.isnan(arr).any():
+        th, active = self.apply_rows(np.ascontiguousarray(arr.T))
+        return np.ascontiguousarray(th.T), active
+
+    def apply_rows(self, orig: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``apply`` on postures laid out as rows, one per joint: (15, N) → ((15, N), (N, len(names)))."""
+        if orig.ndim != 2 or orig.shape[0] != len(self.channels):
+            raise ValueError(f"expected an array of shape ({len(self.channels)}, N), got {orig.shape}")
+        if np.isnan(orig).any():
             raise ValueError("theta contains NaN")
-        orig = np.ascontiguousarray(arr.T)                      # (15, N): one row per joint
         want = np.clip(orig, self._smin_arr[:, None], self._smax_arr[:, None])
-        active = np.zeros((arr.shape[0], len(self.names)), dtype=bool)
+        active = np.zeros((orig.shape[1], len(self.names)), dtype=bool)
         for d in self._drags:
             self._drag_many(d, want, active)
         th = want.copy()
-        rows = np.arange(arr.shape[0])
+        rows = np.arange(orig.shape[1])
         for sweep in range(self.max_sweeps):
             change = self._sweep_many(want, th, rows)
             rows = rows[change > _SETTLED]
@@ -478,7 +484,7 @@ class Constraints:
             if sweep in _PAIR_STEP_AFTER and self._pairs:
                 self._pair_step_many(want, th, rows)
         self._active_many(orig, want, th, active)
-        return np.ascontiguousarray(th.T), active
+        return th, active
 
     def _sweep_many(self, want: np.ndarray, th: np.ndarray, rows: np.ndarray) -> np.ndarray:
         whole = rows.size == th.shape[1]

@@ -127,11 +127,30 @@ class Kinematics:
         self._tmax = col(tmax)
 
     # -- vectorized ---------------------------------------------------------------------------
-    # Work on a (15, M) copy, one contiguous row per joint, so every operation runs along time
-    # with per-joint constants (a (..., 15) layout would make numpy loop 15 elements at a time).
+    # The work is done on (15, M) rows, one contiguous row per joint, so every operation runs along
+    # time with per-joint constants (a (..., 15) layout would make numpy loop 15 elements at a time).
+    # ``*_rows`` take and give that layout (the render keeps it end to end); the (..., 15) forms
+    # transpose in and out.
     def theta_deg(self, u: np.ndarray | Sequence[float]) -> np.ndarray:
         """u (..., 15) → θ in degrees (..., 15)."""
         arr, cols = self._columns(u, "u")
+        return np.ascontiguousarray(self._theta_rows(cols).T).reshape(arr.shape)
+
+    def u_from_theta(self, theta_deg: np.ndarray | Sequence[float]) -> np.ndarray:
+        """θ in degrees (..., 15) → u (..., 15); the exact inverse of ``theta_deg``."""
+        arr, cols = self._columns(theta_deg, "theta")
+        return np.ascontiguousarray(self._u_rows(cols).T).reshape(arr.shape)
+
+    def theta_deg_rows(self, u: np.ndarray) -> np.ndarray:
+        """u (15, M) → θ in degrees (15, M), the same values as ``theta_deg`` on the transpose."""
+        return self._theta_rows(self._own_rows(u, "u"))
+
+    def u_from_theta_rows(self, theta_deg: np.ndarray) -> np.ndarray:
+        """θ in degrees (15, M) → u (15, M), the same values as ``u_from_theta`` on the transpose."""
+        return self._u_rows(self._own_rows(theta_deg, "theta"))
+
+    def _theta_rows(self, cols: np.ndarray) -> np.ndarray:
+        """θ of rows of u that this call may overwrite."""
         np.clip(cols, 0.0, 1.0, out=cols)
         d = cols - self._u0
         np.maximum(d, 0.0, out=d)
@@ -149,11 +168,10 @@ class Kinematics:
         ext /= self._u0
         ext *= self._tmin
         np.copyto(q, ext, where=cols < self._u0)
-        return np.ascontiguousarray(q.T).reshape(arr.shape)
+        return q
 
-    def u_from_theta(self, theta_deg: np.ndarray | Sequence[float]) -> np.ndarray:
-        """θ in degrees (..., 15) → u (..., 15); the exact inverse of ``theta_deg``."""
-        arr, cols = self._columns(theta_deg, "theta")
+    def _u_rows(self, cols: np.ndarray) -> np.ndarray:
+        """u of rows of θ that this call may overwrite."""
         np.clip(cols, self._tmin, self._tmax, out=cols)
         s2 = np.maximum(cols, 0.0)
         s2 *= 0.5 * DEG2RAD
@@ -173,7 +191,7 @@ class Kinematics:
         np.subtract(1.0, ext, out=ext)
         ext *= self._u0
         np.copyto(q, ext, where=cols < 0.0)
-        return np.ascontiguousarray(q.T).reshape(arr.shape)
+        return q
 
     def _columns(self, values: np.ndarray | Sequence[float], what: str) -> tuple[np.ndarray, np.ndarray]:
         arr = np.asarray(values, dtype=float)
@@ -184,6 +202,15 @@ class Kinematics:
         if np.isnan(cols).any():
             raise ValueError(f"{what} contains NaN")
         return arr, cols
+
+    def _own_rows(self, values: np.ndarray, what: str) -> np.ndarray:
+        """A (15, M) float copy of ``values`` to compute in, checked for shape and NaN."""
+        rows = np.array(values, dtype=float, order="C", copy=True)
+        if rows.ndim != 2 or rows.shape[0] != len(self.joints):
+            raise ValueError(f"expected an array of shape ({len(self.joints)}, M), got {rows.shape}")
+        if np.isnan(rows).any():
+            raise ValueError(f"{what} contains NaN")
+        return rows
 
     # -- scalar tick path ---------------------------------------------------------------------
     def theta_deg_tick(self, u: Sequence[float]) -> list[float]:

@@ -128,34 +128,58 @@ class MixedKinematics:
 
     # -- vectorized ---------------------------------------------------------------------------
     def theta_deg(self, u: np.ndarray | Sequence[float]) -> np.ndarray:
+        """u (..., channels) → θ in degrees (..., channels)."""
         arr = self._check(u, "u")
-        out = np.empty(arr.shape, dtype=float)
-        if self._inner is not None:
-            out[..., list(self._chord)] = self._inner.theta_deg(arr[..., list(self._chord)])
-        if self._lin:
-            x = np.clip(arr[..., list(self._lin)], 0.0, 1.0)
-            up = self._n + (x - self._u0) * self._up
-            down = self._n - (self._u0 - x) * self._down
-            th = np.where(x >= self._u0, up, down)
-            th = np.where(x >= 1.0, self._hi, np.where(x <= 0.0, self._lo, th))
-            out[..., list(self._lin)] = np.clip(th, self._lo, self._hi)
-        return out
+        rows = arr.reshape(-1, arr.shape[-1]).T
+        return np.ascontiguousarray(self.theta_deg_rows(rows).T).reshape(arr.shape)
 
     def u_from_theta(self, theta_deg: np.ndarray | Sequence[float]) -> np.ndarray:
+        """θ in degrees (..., channels) → u (..., channels); the exact inverse of ``theta_deg``."""
         arr = self._check(theta_deg, "theta")
-        out = np.empty(arr.shape, dtype=float)
+        rows = arr.reshape(-1, arr.shape[-1]).T
+        return np.ascontiguousarray(self.u_from_theta_rows(rows).T).reshape(arr.shape)
+
+    def theta_deg_rows(self, u: np.ndarray) -> np.ndarray:
+        """u (channels, M) → θ in degrees (channels, M), the same values as ``theta_deg`` on the transpose."""
+        rows = self._check_rows(u, "u")
+        out = np.empty(rows.shape, dtype=float)
         if self._inner is not None:
-            out[..., list(self._chord)] = self._inner.u_from_theta(arr[..., list(self._chord)])
+            out[list(self._chord)] = self._inner.theta_deg_rows(rows[list(self._chord)])
         if self._lin:
-            x = np.clip(arr[..., list(self._lin)], self._lo, self._hi)
-            up = self._u0 + (x - self._n) * self._inv_up
-            down = self._u0 - (self._n - x) * self._inv_down
-            u = np.where(x >= self._n, up, down)
-            top = np.where(self._n >= self._hi, self._u0, 1.0)
-            bottom = np.where(self._n <= self._lo, self._u0, 0.0)
-            u = np.where(x >= self._hi, top, np.where(x <= self._lo, bottom, u))
-            out[..., list(self._lin)] = np.clip(u, 0.0, 1.0)
+            x = np.clip(rows[list(self._lin)], 0.0, 1.0)
+            u0, n, lo, hi = (c[:, None] for c in (self._u0, self._n, self._lo, self._hi))
+            up = n + (x - u0) * self._up[:, None]
+            down = n - (u0 - x) * self._down[:, None]
+            th = np.where(x >= u0, up, down)
+            th = np.where(x >= 1.0, hi, np.where(x <= 0.0, lo, th))
+            out[list(self._lin)] = np.clip(th, lo, hi)
         return out
+
+    def u_from_theta_rows(self, theta_deg: np.ndarray) -> np.ndarray:
+        """θ in degrees (channels, M) → u (channels, M), the same values as ``u_from_theta`` on the transpose."""
+        rows = self._check_rows(theta_deg, "theta")
+        out = np.empty(rows.shape, dtype=float)
+        if self._inner is not None:
+            out[list(self._chord)] = self._inner.u_from_theta_rows(rows[list(self._chord)])
+        if self._lin:
+            u0, n, lo, hi = (c[:, None] for c in (self._u0, self._n, self._lo, self._hi))
+            x = np.clip(rows[list(self._lin)], lo, hi)
+            up = u0 + (x - n) * self._inv_up[:, None]
+            down = u0 - (n - x) * self._inv_down[:, None]
+            u = np.where(x >= n, up, down)
+            top = np.where(n >= hi, u0, 1.0)
+            bottom = np.where(n <= lo, u0, 0.0)
+            u = np.where(x >= hi, top, np.where(x <= lo, bottom, u))
+            out[list(self._lin)] = np.clip(u, 0.0, 1.0)
+        return out
+
+    def _check_rows(self, values: np.ndarray, what: str) -> np.ndarray:
+        rows = np.asarray(values, dtype=float)
+        if rows.ndim != 2 or rows.shape[0] != len(self.joints):
+            raise ValueError(f"expected an array of shape ({len(self.joints)}, M), got {rows.shape}")
+        if np.isnan(rows).any():
+            raise ValueError(f"{what} contains NaN")
+        return rows
 
     def _check(self, values: np.ndarray | Sequence[float], what: str) -> np.ndarray:
         arr = np.asarray(values, dtype=float)

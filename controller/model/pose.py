@@ -45,7 +45,7 @@ class Pose:
         self._pips = np.array([p for p, _, _ in self._rule], dtype=int)
         self._dips = np.array([d for _, d, _ in self._rule], dtype=int)
         ks = {k for _, _, k in self._rule}
-        self._k: float | np.ndarray = ks.pop() if len(ks) == 1 else np.array([k for _, _, k in self._rule])
+        self._k_rows: float | np.ndarray = ks.pop() if len(ks) == 1 else np.array([[k] for _, _, k in self._rule])
 
     # ------------------------------------------------------------------------------ one tick
     def desired_tick(self, u: Sequence[float]) -> list[float]:
@@ -87,32 +87,47 @@ class Pose:
         return list(self.kinematics.u_from_theta_tick(theta))
 
     # ------------------------------------------------------------------------------ vectorized
+    # ``*_rows`` work on (channels, N) arrays, one contiguous row per channel: the layout the
+    # kinematics and constraints compute in, which the render keeps from sampling to u. ``*_many``
+    # take and give (N, channels).
+    def desired_rows(self, u: np.ndarray) -> np.ndarray:
+        """``(channels, N)`` θ* after kinematics and the dip rule, before constraints."""
+        theta = self.kinematics.theta_deg_rows(u)
+        if self._rule:
+            theta[self._dips] = self._k_rows * theta[self._pips]
+        return theta
+
+    def constrain_rows(self, desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Constraints (and the dip rule's follow-up) on ``(channels, N)`` desired angles; ``active`` is (N, names)."""
+        theta, active = self.constraints.apply_rows(desired)
+        if self._rule:
+            want = self._k_rows * theta[self._pips]
+            moved = np.any(want != theta[self._dips], axis=0)
+            if moved.any():
+                fixed = theta[:, moved]
+                fixed[self._dips] = want[:, moved]
+                again, again_active = self.constraints.apply_rows(fixed)
+                theta[:, moved] = again
+                active[moved] |= again_active
+        return theta, active
+
+    def u_from_theta_rows(self, theta: np.ndarray) -> np.ndarray:
+        """``(channels, N)`` angles → contractions (the exact inverse of the kinematics)."""
+        return self.kinematics.u_from_theta_rows(theta)
+
     def desired_many(self, u: np.ndarray) -> np.ndarray:
         """``(N, channels)`` θ* after kinematics and the dip rule, before constraints."""
-        theta = np.array(self.kinematics.theta_deg(np.asarray(u, dtype=float)), dtype=float, copy=True)
-        if self._rule:
-            theta[:, self._dips] = self._k * theta[:, self._pips]
-        return theta
+        return np.ascontiguousarray(self.desired_rows(np.asarray(u, dtype=float).T).T)
 
     def theta_deg_many(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(θ (N, channels), active (N, n_constraints) bool)``; row k equals ``theta_deg_tick(u[k])``."""
-        return self.constrain_many(self.desired_many(u))
+        theta, active = self.constrain_rows(self.desired_rows(np.asarray(u, dtype=float).T))
+        return np.ascontiguousarray(theta.T), active
 
     def constrain_many(self, desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Constraints (and the dip rule's follow-up) on desired angles ``(N, channels)``."""
-        theta, active = self.constraints.apply(desired)
-        theta = np.array(theta, dtype=float, copy=True)
-        active = np.array(active, dtype=bool, copy=True)
-        if self._rule:
-            want = self._k * theta[:, self._pips]
-            rows = np.any(want != theta[:, self._dips], axis=1)
-            if rows.any():
-                fixed = theta[rows]
-                fixed[:, self._dips] = want[rows]
-                again, again_active = self.constraints.apply(fixed)
-                theta[rows] = again
-                active[rows] |= np.asarray(again_active, dtype=bool)
-        return theta, active
+        theta, active = self.constrain_rows(np.ascontiguousarray(np.asarray(desired, dtype=float).T))
+        return np.ascontiguousarray(theta.T), active
 
     def u_from_theta_many(self, theta: np.ndarray) -> np.ndarray:
         return np.asarray(self.kinematics.u_from_theta(theta), dtype=float)

@@ -625,9 +625,13 @@ class Track:
         self.span = span = self._spans[i]
         return span[4](t - span[0])
 
-    def many(self, t: np.ndarray, ascending: bool = False) -> np.ndarray:
-        """Vectorized :meth:`at` over a 1-D array; ``ascending=True`` promises ``t`` is sorted (faster)."""
-        out = np.empty(t.shape)
+    def many(self, t: np.ndarray, ascending: bool = False, out: np.ndarray | None = None) -> np.ndarray:
+        """Vectorized :meth:`at` over a 1-D array; ``ascending=True`` promises ``t`` is sorted (faster).
+
+        ``out``: a 1-D array of ``t``'s shape to write into (a row of the caller's array).
+        """
+        if out is None:
+            out = np.empty(t.shape)
         if len(self.segments) == 1:
             out[...] = self.segments[0].many(t)
         elif ascending:

@@ -107,12 +107,16 @@ class Gesture:
 
     def sample_many(self, ts: Any) -> np.ndarray:
         """``(N, channels)`` array; row ``k`` equals ``sample(ts[k])``."""
+        return np.ascontiguousarray(self.sample_rows(ts).T)
+
+    def sample_rows(self, ts: Any) -> np.ndarray:
+        """``(channels, N)`` array, one row per channel (the render's layout); column ``k`` equals ``sample(ts[k])``."""
         local = np.asarray(ts, dtype=float).reshape(-1) * self.speed
-        out = np.empty((local.shape[0], len(self.channels)))
-        out[:] = self._base_arr
+        out = np.empty((len(self.channels), local.shape[0]))
+        out[:] = self._base_arr[:, None]
         ascending = bool(local.shape[0] < 2 or np.all(local[1:] >= local[:-1]))
         for i, track in self._indexed:
-            out[:, i] = track.many(local, ascending)
+            track.many(local, ascending, out=out[i])
         return out
 
 

@@ -37,6 +37,8 @@ class Motion(Protocol):
 
     def sample_many(self, ts: Any) -> np.ndarray: ...
 
+    def sample_rows(self, ts: Any) -> np.ndarray: ...
+
 
 def is_sequence_data(data: Any) -> bool:
     return isinstance(data, dict) and "sequence" in data

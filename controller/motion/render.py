@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 MAX_RATE_HZ = 100_000.0
 MAX_ROWS = 20_000_000       # 20 M rows x 31 columns would be a > 3 GB CSV: surely a mistake
 CLIP_TOLERANCE_DEG = 1e-6   # a constraint that moves a joint less than this did not really act
+RENDER_BLOCK = 8192         # samples per block of the pose stages (15 rows x 8192 x 8 B ≈ 1 MB temporaries)
 
 
 @dataclass
@@ -100,12 +101,21 @@ def render(motion: Motion, pose: Pose, rate: float = 100.0, passes: int | None =
     passes = passes_of(motion) if passes is None else passes
     duration = float(motion.duration)
     t = time_grid(duration * passes, rate)
-    u_desired = motion.sample_many(motion_time(t, duration, passes))
-    theta_desired = pose.desired_many(u_desired)
-    theta, active = pose.constrain_many(theta_desired)
-    u = pose.u_from_theta_many(theta)
+    # One row per channel from sampling to u (no transposes between the stages), and the pose
+    # stages a block of samples at a time so that their temporaries stay in the CPU's cache (each
+    # sample is computed alone, so the blocks change no value). Rendered holds (N, channels) views.
+    u_desired = motion.sample_rows(motion_time(t, duration, passes))
+    theta_desired = np.empty_like(u_desired)
+    theta = np.empty_like(u_desired)
+    u = np.empty_like(u_desired)
+    active = np.empty((t.shape[0], len(pose.names)), dtype=bool)
+    for start in range(0, t.shape[0], RENDER_BLOCK):
+        block = slice(start, start + RENDER_BLOCK)
+        theta_desired[:, block] = pose.desired_rows(u_desired[:, block])
+        theta[:, block], active[block] = pose.constrain_rows(theta_desired[:, block])
+        u[:, block] = pose.u_from_theta_rows(theta[:, block])
     channels = tuple(getattr(pose.hand, "channels", ()) or CHANNELS)
-    return Rendered(t, u_desired, theta_desired, theta, u, active, tuple(pose.names), channels)
+    return Rendered(t, u_desired.T, theta_desired.T, theta.T, u.T, active, tuple(pose.names), channels)
 
 
 def csv_header(channels: tuple[str, ...] = CHANNELS) -> list[str]:

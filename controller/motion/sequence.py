@@ -144,6 +144,10 @@ class SequenceMotion:
     def sample_many(self, ts: Any) -> np.ndarray:
         return np.asarray(self.kinematics.u_from_theta(self.theta_many(ts)), dtype=float)
 
+    def sample_rows(self, ts: Any) -> np.ndarray:
+        """``sample_many`` as ``(channels, N)`` rows (the render's layout)."""
+        return self.kinematics.u_from_theta_rows(self.theta_many(ts).T)
+
     def timeline(self) -> list[tuple[float, float, str, str]]:
         """``(start, duration, kind, label)`` of every part, for summaries."""
         return [(p.start, p.duration, p.kind, p.label) for p in self.parts]
