@@ -309,6 +309,7 @@ class Constraints:
         self._pairs = tuple((j, o) for j in sorted(deps) for o in sorted(deps[j])
                             if j < o and j in deps.get(o, set()))
         self._static = tuple(zip(self.theta_min, self.theta_max, strict=False))
+        self._static_only = not self._coupled and not self._drags
 
     # ------------------------------------------------------------------ scalar tick path
     def apply_tick(self, theta: Sequence[float]) -> tuple[list[float], tuple[str, ...]]:
@@ -321,6 +322,8 @@ class Constraints:
         total = sum(want)
         if total != total:
             raise ValueError("theta contains NaN")
+        if self._static_only:                            # nothing couples the joints: the clamp is all
+            return want, (() if want == theta else self._active_tick(theta, want, want, []))
         drag_active: list[int] = []
         for d in self._drags:
             self._drag_tick(d, want, drag_active)

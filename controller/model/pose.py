@@ -50,7 +50,7 @@ class Pose:
     # ------------------------------------------------------------------------------ one tick
     def desired_tick(self, u: Sequence[float]) -> list[float]:
         """θ* after kinematics and the dip rule, before constraints (degrees)."""
-        theta = list(self.kinematics.theta_deg_tick(u))
+        theta = self.kinematics.theta_deg_tick(u)         # a fresh list: the rule may write into it
         for p, d, k in self._rule:
             theta[d] = k * theta[p]
         return theta
@@ -69,7 +69,6 @@ class Pose:
     def _feasible(self, desired: list[float]) -> tuple[list[float], tuple[str, ...]]:
         theta, active = self.constraints.apply_tick(desired)
         if self._rule:
-            theta = list(theta)
             moved = False
             for p, d, k in self._rule:
                 want = k * theta[p]
@@ -80,7 +79,7 @@ class Pose:
                 theta, again = self.constraints.apply_tick(theta)
                 if again:
                     active = tuple(dict.fromkeys((*active, *again)))
-        return list(theta), tuple(active)
+        return theta, active
 
     def u_from_theta_tick(self, theta: Sequence[float]) -> list[float]:
         """Back to contractions (the exact inverse of the kinematics)."""

@@ -105,7 +105,8 @@ class Segment:
     def __init__(self, duration: float) -> None:
         self.duration = float(duration)
 
-    # The formula, unclamped. Subclasses implement both paths.
+    # The formula, unclamped, for t in [0, duration] (every caller holds t there). Subclasses
+    # implement both paths.
     def raw(self, t: float) -> float:
         raise NotImplementedError
 
@@ -180,20 +181,10 @@ class EndpointSegment(Segment):
         self.a = float(a)
         self.b = float(b)
 
-    def w(self, s: float) -> float:
-        raise NotImplementedError
-
+    # The scalar ``raw`` of each shape writes w(s), s = t / duration, into (1 − w)·a + w·b itself:
+    # one call per tick, not two (t ∈ [0, duration] keeps s in [0, 1]).
     def w_many(self, s: np.ndarray) -> np.ndarray:
         raise NotImplementedError
-
-    def raw(self, t: float) -> float:
-        s = t / self.duration
-        if s > 1.0:
-            s = 1.0
-        elif s < 0.0:
-            s = 0.0
-        w = self.w(s)
-        return (1.0 - w) * self.a + w * self.b
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         s = np.minimum(np.maximum(t / self.duration, 0.0), 1.0)
@@ -207,8 +198,9 @@ class LinearTo(EndpointSegment):
     __slots__ = ()
     shape = "linear"
 
-    def w(self, s: float) -> float:
-        return s
+    def raw(self, t: float) -> float:
+        s = t / self.duration
+        return (1.0 - s) * self.a + s * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return _w_linear(s, 0.0)
@@ -228,9 +220,11 @@ class ExpTo(EndpointSegment):
         self.k = self.duration / float(tau)
         self.den = math.expm1(-self.k)
 
-    def w(self, s: float) -> float:
+    def raw(self, t: float) -> float:
         k = self.k
-        return math.exp(k * (s - 1.0)) * (math.expm1(-k * s) / self.den)
+        s = t / self.duration
+        w = math.exp(k * (s - 1.0)) * (math.expm1(-k * s) / self.den)
+        return (1.0 - w) * self.a + w * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return _w_exp(s, self.k)
@@ -247,8 +241,9 @@ class LogTo(EndpointSegment):
         self.k = self.duration / float(beta)
         self.den = math.log1p(self.k)
 
-    def w(self, s: float) -> float:
-        return math.log1p(self.k * s) / self.den
+    def raw(self, t: float) -> float:
+        w = math.log1p(self.k * (t / self.duration)) / self.den
+        return (1.0 - w) * self.a + w * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return _w_log(s, self.k)
@@ -264,8 +259,9 @@ class PowerTo(EndpointSegment):
         super().__init__(a, b, duration)
         self.p = float(exponent)
 
-    def w(self, s: float) -> float:
-        return s ** self.p
+    def raw(self, t: float) -> float:
+        w = (t / self.duration) ** self.p
+        return (1.0 - w) * self.a + w * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return _w_power(s, self.p)
@@ -278,16 +274,16 @@ class CosineTo(EndpointSegment):
     back to ``a``; whole numbers of cycles give a back-and-forth motion that ends where it started.
     """
 
-    __slots__ = ("cycles", "omega")
+    __slots__ = ("cycles", "exact_end", "omega")
     shape = "cosine"
 
     def __init__(self, a: float, b: float, duration: float, cycles: float) -> None:
         super().__init__(a, b, duration)
         self.cycles = float(cycles)
         self.omega = TWO_PI * self.cycles
-
-    def w(self, s: float) -> float:
-        return 0.5 - 0.5 * math.cos(self.omega * s)
+        # Exact ends: cos(2πn) is not exactly ±1 in floating point for every n.
+        half_cycles = self.cycles * 2.0
+        self.exact_end = (self.b if round(half_cycles) % 2 else self.a) if half_cycles == round(half_cycles) else None
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return _w_cosine(s, self.cycles)
@@ -302,15 +298,15 @@ class CosineTo(EndpointSegment):
         return out
 
     def raw(self, t: float) -> float:
-        # Exact ends: cos(2πn) is not exactly ±1 in floating point for every n.
-        if t >= self.duration and self.cycles * 2.0 == round(self.cycles * 2.0):
-            return self.b if round(self.cycles * 2.0) % 2 else self.a
-        return super().raw(t)
+        if t >= self.duration and self.exact_end is not None:
+            return self.exact_end
+        w = 0.5 - 0.5 * math.cos(self.omega * (t / self.duration))
+        return (1.0 - w) * self.a + w * self.b
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         out = super().raw_many(t)
-        if self.cycles * 2.0 == round(self.cycles * 2.0):
-            out[t >= self.duration] = self.b if round(self.cycles * 2.0) % 2 else self.a
+        if self.exact_end is not None:
+            out[t >= self.duration] = self.exact_end
         return out
 
 
@@ -322,16 +318,17 @@ class SineTo(EndpointSegment):
     [0, 1] with a load-time warning if it leaves the range).
     """
 
-    __slots__ = ("cycles", "omega")
+    __slots__ = ("cycles", "exact_end", "omega")
     shape = "sine"
 
     def __init__(self, a: float, b: float, duration: float, cycles: float) -> None:
         super().__init__(a, b, duration)
         self.cycles = float(cycles)
         self.omega = TWO_PI * self.cycles
-
-    def w(self, s: float) -> float:
-        return math.sin(self.omega * s)
+        # Exact ends at whole quarter cycles (sin is not exactly 0 or ±1 there in floating point).
+        quarters = self.cycles * 4.0
+        w_end = (0.0, 1.0, 0.0, -1.0)[round(quarters) % 4]
+        self.exact_end = (1.0 - w_end) * self.a + w_end * self.b if quarters == round(quarters) else None
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return _w_sine(s, self.cycles)
@@ -349,18 +346,15 @@ class SineTo(EndpointSegment):
         return out
 
     def raw(self, t: float) -> float:
-        q = self.cycles * 4.0
-        if t >= self.duration and q == round(q):
-            w = (0.0, 1.0, 0.0, -1.0)[round(q) % 4]
-            return (1.0 - w) * self.a + w * self.b
-        return super().raw(t)
+        if t >= self.duration and self.exact_end is not None:
+            return self.exact_end
+        w = math.sin(self.omega * (t / self.duration))
+        return (1.0 - w) * self.a + w * self.b
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         out = super().raw_many(t)
-        q = self.cycles * 4.0
-        if q == round(q):
-            w = (0.0, 1.0, 0.0, -1.0)[round(q) % 4]
-            out[t >= self.duration] = (1.0 - w) * self.a + w * self.b
+        if self.exact_end is not None:
+            out[t >= self.duration] = self.exact_end
         return out
 
 
@@ -528,7 +522,7 @@ def pchip_slopes(xs: Sequence[float], ys: Sequence[float]) -> list[float]:
 class Keyframes(Segment):
     """Smooth curve through ``(t_i, u_i)`` knots; between two knots it stays between their values."""
 
-    __slots__ = ("_hs", "_ms", "_xs", "_ys", "ms", "xs", "ys")
+    __slots__ = ("_hs", "_ms", "_pieces", "_xs", "_ys", "ms", "xs", "ys")
     shape = "keyframes"
 
     def __init__(self, xs: Sequence[float], ys: Sequence[float]) -> None:
@@ -544,17 +538,22 @@ class Keyframes(Segment):
         self._ys = np.array(self.ys)
         self._ms = np.array(self.ms)
         self._hs = np.diff(self._xs)
+        # per interval (x0, h, y0, y1, h·m0, h·m1): the scalar path's _hermite, its products made once
+        xs_, ys_, ms_ = self.xs, self.ys, self.ms
+        self._pieces = [(xs_[i], h, ys_[i], ys_[i + 1], h * ms_[i], h * ms_[i + 1])
+                        for i in range(len(xs_) - 1) for h in (xs_[i + 1] - xs_[i],)]
 
     def raw(self, t: float) -> float:
-        xs = self.xs
         if t <= 0.0:
             return self.ys[0]
-        if t >= xs[-1]:
+        if t >= self.duration:
             return self.ys[-1]
-        i = bisect_right(xs, t) - 1
-        h = xs[i + 1] - xs[i]
-        s = (t - xs[i]) / h
-        return _hermite(s, h, self.ys[i], self.ys[i + 1], self.ms[i], self.ms[i + 1])
+        x0, h, y0, y1, hm0, hm1 = self._pieces[bisect_right(self.xs, t) - 1]
+        s = (t - x0) / h
+        s2 = s * s
+        r = 1.0 - s
+        r2 = r * r
+        return y0 * ((1.0 + 2.0 * s) * r2) + hm0 * (s * r2) + y1 * (s2 * (3.0 - 2.0 * s)) - hm1 * (s2 * r)
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         xs = self._xs

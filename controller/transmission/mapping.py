@@ -398,10 +398,13 @@ class TendonMapping:
         # one entry per servo for the tick path: tendon rows or ORCA's arithmetic
         self._plan = tuple((z, row, lin) for z, row, lin in zip(self._zero_f, self._rows, self._linear, strict=False))
         # every servo 1:1 (ORCA): one comprehension with LinearServo's arithmetic inlined
+        # ((q_hi − θ)·r for an inverted servo is (θ − q_hi)·(−r) to the bit: one form for both)
         self._fast = None
         if all(lin is not None and len(lin.coeffs) == 1 for lin in self._linear):
-            self._fast = tuple((lin.coeffs[0][0], lin.inverted, lin.q_lo, lin.q_hi, lin.ratio, lin.lo_rad, lin.scale,
-                                lin.truncate) for lin in self._linear if lin is not None)
+            self._fast = tuple((lin.coeffs[0][0], lin.q_hi if lin.inverted else lin.q_lo,
+                                -lin.ratio if lin.inverted else lin.ratio, lin.lo_rad, lin.scale, lin.truncate)
+                               for lin in self._linear if lin is not None)
+            self._fast_rounding = {lin.truncate for lin in self._linear if lin is not None}
 
     def _make_linear(self, s: ServoSpec, cal: ServoCalibration) -> LinearServo:
         scale = 2.0 * math.pi / s.ticks_per_rev
@@ -427,8 +430,10 @@ class TendonMapping:
     def goal_ticks(self, theta_deg: Sequence[float]) -> list[int]:
         """Rounded ticks in servo order (not yet clamped; see ``clamp``)."""
         if self._fast is not None:
-            return [int(x) if (x := (lo + ((qh - theta_deg[j]) if inv else (theta_deg[j] - ql)) * r) / sc) is not None
-                    and tr else round(x) for j, inv, ql, qh, r, lo, sc, tr in self._fast]
+            if self._fast_rounding == {True}:       # ORCA's client: every servo truncates
+                return [int((lo + (theta_deg[j] - q0) * r) / sc) for j, q0, r, lo, sc, _ in self._fast]
+            return [int(x) if tr else round(x) for j, q0, r, lo, sc, tr in self._fast
+                    for x in ((lo + (theta_deg[j] - q0) * r) / sc,)]
         out = []
         for z, row, lin in self._plan:
             if lin is not None:
@@ -442,17 +447,10 @@ class TendonMapping:
 
     def clamp(self, ticks: Sequence[int]) -> tuple[list[int], int]:
         """Ticks forced into the calibrated [min, max] per servo, and how many had to be moved."""
-        out = []
-        moved = 0
-        for t, lo, hi in zip(ticks, self.min_ticks, self.max_ticks, strict=False):
-            if t < lo:
-                t = lo
-                moved += 1
-            elif t > hi:
-                t = hi
-                moved += 1
-            out.append(t)
-        return out, moved
+        out = [lo if t < lo else (hi if t > hi else t) for t, lo, hi in zip(ticks, self.min_ticks, self.max_ticks, strict=False)]
+        if out == ticks:                      # the common case: every goal inside its limits
+            return out, 0
+        return out, sum(1 for a, b in zip(out, ticks, strict=False) if a != b)
 
     def limits(self) -> dict[int, tuple[int, int]]:
         """Each servo's calibrated (min, max) goal ticks, by servo id."""
