@@ -19,7 +19,7 @@ from controller.formats import yamlio
 from controller.model.hand import load_hand
 from controller.model.pose import Pose
 from controller.motion.gesture import parse_gesture
-from controller.motion.render import render, time_grid, write_csv
+from controller.motion.render import RENDER_BLOCK, render, time_grid, write_csv
 from controller.names import CHANNELS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,6 +59,13 @@ def best_of(fn, repeats: int) -> float:
     return min(times)
 
 
+def pose_stages_in_blocks(pose: Pose, u_rows) -> None:
+    """Kinematics, constraints and back to u on RENDER_BLOCK samples at a time, as render() runs them."""
+    for start in range(0, u_rows.shape[1], RENDER_BLOCK):
+        theta, _ = pose.constrain_rows(pose.desired_rows(u_rows[:, start:start + RENDER_BLOCK]))
+        pose.u_from_theta_rows(theta)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=1000.0)
@@ -86,6 +93,7 @@ def main() -> None:
         "kinematics + dip rule": lambda: pose.desired_rows(U),
         "constraints": lambda: pose.constrain_rows(D),
         "back to u (u_from_theta_rows)": lambda: pose.u_from_theta_rows(TH),
+        "the last three, in render's blocks": lambda: pose_stages_in_blocks(pose, U),
         "the same four, (N, channels) arrays": lambda: pose.u_from_theta_many(
             pose.constrain_many(pose.desired_many(g.sample_many(t)))[0]),
     }
