@@ -71,6 +71,18 @@ class FingerGeometry:
     attach_mm: tuple[tuple[float, float], ...]     # (a, b) per joint, proximal to distal
 
 
+@dataclass(frozen=True)
+class PassiveJoint:
+    """A joint without an actuator that follows another of its finger, θ = k·θ_driver. The
+    quasi-static plant solves without it; the MuJoCo model holds it there by a joint equality."""
+
+    name: str
+    driver: str
+    k: float
+    lo: float            # rad
+    hi: float            # rad
+
+
 @dataclass
 class Tendon:
     servo_id: int
@@ -144,6 +156,8 @@ class TendonHand:
             if t.two_way and t.stiffness is None:
                 t.stiffness = params["linear_stiffness_n_per_mm"]
         self.geometry: dict[str, FingerGeometry] = {}
+        self.passive: dict[str, PassiveJoint] = {}
+        self.joint_order: tuple[str, ...] = tuple(joints)      # every joint in config order, passive ones too
         self.bus: SimBus | None = None
         self._last_key: tuple | None = None
         self._init_springs()
@@ -412,6 +426,8 @@ def load_hand_sim(path: str | Path) -> TendonHand:
         raise SimConfigError("hand config: missing `fingers` mapping", source, getattr(data, "line", 1))
     joints: dict[str, Joint] = {}
     geometry: dict[str, FingerGeometry] = {}
+    passive: dict[str, PassiveJoint] = {}
+    order: list[str] = []
     for fname, f in fingers.items():
         fj = f.get("joints") if isinstance(f, dict) else None
         if not isinstance(fj, dict):
@@ -419,7 +435,9 @@ def load_hand_sim(path: str | Path) -> TendonHand:
                                  line_of(fingers, fname))
         for jname, spec in fj.items():
             what = f"joint {fname}.{jname}"
+            order.append(f"{fname}.{jname}")
             if isinstance(spec, dict) and spec.get("kind") == "passive":
+                passive[f"{fname}.{jname}"] = _passive(fname, jname, spec, fj, source)
                 continue
             lo = _num(spec, "min_deg", source, what)
             hi = _num(spec, "max_deg", source, what)
@@ -492,10 +510,13 @@ def load_hand_sim(path: str | Path) -> TendonHand:
                     raise SimConfigError(f"sim: {key} must be positive", source, line_of(sim, key))
     hand = TendonHand(source, joints, tendons, protocol, line_of(bus, "protocol"), params)
     hand.geometry = geometry
+    hand.passive = passive
+    hand.joint_order = tuple(order)
     return hand
 
 
 DEFAULT_BONE_RATIO = (5.0, 3.0, 2.0)                           # the controller's defaults (docs/model.md)
+DEFAULT_PASSIVE_K = 2.0 / 3.0                                  # θ = k·θ_of, the paper's eq. (2), as the controller
 DEFAULT_ATTACH_RATIO = ((3.0, 1.0), (1.0, 1.0), (1.0, 3.0))
 
 
@@ -504,6 +525,26 @@ def _ratio(value: Any, count: int, default: tuple[float, ...]) -> tuple[float, .
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in value)):
         return tuple(float(v) for v in value)
     return default
+
+
+def _passive(finger: str, joint: str, spec: Any, finger_joints: Any, source: str) -> PassiveJoint:
+    """A passive joint's rule and range: ``of`` another joint of the finger, ``k`` (2/3 by default),
+    the range k times the driver's unless given."""
+    what = f"joint {finger}.{joint}"
+    of = spec.get("of")
+    driver = finger_joints.get(of) if isinstance(of, str) and of != joint else None
+    if not isinstance(driver, dict):
+        raise SimConfigError(f"{what} is passive: `of` is {of!r}, expected another joint of the {finger}",
+                             source, line_of(spec, "of") or getattr(spec, "line", None))
+    k = _fraction(spec.get("k", DEFAULT_PASSIVE_K))
+    if k is None:
+        raise SimConfigError(f"{what}: `k` is {spec.get('k')!r}, expected a number or a fraction such as 2/3",
+                             source, line_of(spec, "k"))
+    d_lo, d_hi = sorted((k * _num(driver, "min_deg", source, f"joint {finger}.{of}"),
+                         k * _num(driver, "max_deg", source, f"joint {finger}.{of}")))
+    lo = _num(spec, "min_deg", source, what, default=d_lo)
+    hi = _num(spec, "max_deg", source, what, default=d_hi)
+    return PassiveJoint(f"{finger}.{joint}", f"{finger}.{of}", k, lo * DEG, hi * DEG)
 
 
 def _geometry(f: Any, njoints: int) -> FingerGeometry | None:

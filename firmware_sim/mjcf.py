@@ -10,7 +10,9 @@ a model whose statics are the quasi-static plant's (firmware_sim/hand.py), term 
   pull, with T_max the servo's stall torque over its pulley (the shaft gives way beyond it);
 - every joint has the extension spring τ = −(τ0 + kθ): stiffness k and springref −τ0/k, with
   τ0 = Σ r T0 and k = gain·τ0/θmax, as the plant has them;
-- hard stops are the config's ranges (stiff joint limits).
+- hard stops are the config's ranges (stiff joint limits);
+- a passive joint (no actuator, `θ = k·θ_of` in the config) is held to its driver by a joint
+  equality, `q = k·q_of`.
 
 Dynamics the quasi-static plant does not have are kept out of the way: an armature and damping per
 joint sized from the tendon stiffness it sees (so a 1 ms step is stable and the joint settles in a
@@ -36,6 +38,7 @@ PALM_OVER_FINGER = 1.3       # estimate: palm length / longest finger length
 DENSITY = 1200.0             # kg/m³, printed plastic (estimate)
 LIMIT_SOLREF = "0.0015 1.5"  # stiff, overdamped stops: 3 steps (2 steps, critically damped, can cycle)
 LIMIT_SOLIMP = "0.98 0.999 0.0005 0.5 2"
+FOLLOW_SOLREF = "0.002 1"    # a passive joint's equality: critically damped over 4 steps
 STEP_STIFFNESS = 0.5         # armature so that ω·dt = √(K_j/I)·dt stays near √0.5 ≈ 0.7 (stable below 2;
                              # less armature means lower dynamic loads but softer stops)
 DAMPING_RATIO = 1.0          # the joint springs alone (a limp finger)
@@ -104,6 +107,7 @@ class JointDesc:
     lo_rad: float
     hi_rad: float
     attach_m: tuple[float, float] | None = None   # tendon attachments before/after the joint
+    follows: tuple[str, float] | None = None      # a passive joint: (driver channel, k), θ = k·θ_driver
 
 
 @dataclass(frozen=True)
@@ -447,6 +451,17 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
                gainprm=_fmt(-ks) if s.two_way else None,
                biasprm=_fmt(-desc.preload_n, -ks, -tendon_damping(desc, s, inertia)))
     x.close("actuator")
+
+    followers = [j for j in desc.joints() if j.follows is not None]
+    if followers:
+        # a passive joint has no actuator: a joint equality keeps it at k times its driver, as the
+        # hand config's rule says (a soft constraint, settling in a few ms)
+        x.open("equality")
+        for j in followers:
+            driver, k = j.follows or ("", 0.0)
+            x.leaf("joint", name=f"{mjcf_name(j.channel)}_follows", joint1=mjcf_name(j.channel),
+                   joint2=mjcf_name(driver), polycoef=_fmt(0.0, k, 0.0, 0.0, 0.0), solref=FOLLOW_SOLREF)
+        x.close("equality")
 
     x.open("sensor")
     for j in desc.joints():

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from firmware_sim.hand import DEG, TendonHand
+from firmware_sim.hand import DEG, FingerGeometry, TendonHand
 from firmware_sim.mjcf import (
     FingerDesc,
     HandDesc,
@@ -39,18 +39,23 @@ def describe(hand: TendonHand, side: Side = Side.RIGHT, gravity: bool = False,
              default_model: str = "XL330-M288") -> HandDesc:
     """The MJCF description of a simulated hand (config facts only; see firmware_sim/mjcf.py)."""
     fingers: dict[str, list[str]] = {}
-    for name in hand.joints:
+    for name in hand.joint_order:
         fingers.setdefault(name.split(".", 1)[0], []).append(name)
     fdescs = []
     for fname, names in fingers.items():
-        geo = hand.geometry.get(fname)
-        if geo is None:       # linear joints, a wrist (ORCA, HopeJr): nominal bones, no tendon attachments
-            joints = tuple(JointDesc(n, hand.joints[n].lo, hand.joints[n].hi) for n in names)
+        geo = hand.geometry.get(fname)     # None: linear joints, a wrist (ORCA, HopeJr), no tendon attachments
+
+        def joint(i: int, n: str, geo: FingerGeometry | None = geo) -> JointDesc:
+            p = hand.passive.get(n)
+            if p is not None:              # held to its driver by a joint equality
+                return JointDesc(n, p.lo, p.hi, None, (p.driver, p.k))
+            attach = None if geo is None else (geo.attach_mm[i][0] / 1000.0, geo.attach_mm[i][1] / 1000.0)
+            return JointDesc(n, hand.joints[n].lo, hand.joints[n].hi, attach)
+
+        joints = tuple(joint(i, n) for i, n in enumerate(names))
+        if geo is None:
             bones = nominal_bones(fname, [n.split(".", 1)[1] for n in names])
         else:
-            joints = tuple(JointDesc(n, hand.joints[n].lo, hand.joints[n].hi,
-                                     (geo.attach_mm[i][0] / 1000.0, geo.attach_mm[i][1] / 1000.0))
-                           for i, n in enumerate(names))
             bones = tuple(b / 1000.0 for b in geo.bones_mm)
         fdescs.append(FingerDesc(fname, bones, joints))
     servos = []

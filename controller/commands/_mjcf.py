@@ -13,6 +13,7 @@ from typing import Any
 
 from controller.bus.tables import default_registry
 from controller.errors import UserError
+from controller.model.hand import JointKind
 from controller.play.config import PlaySetup
 from firmware_sim.hand import DEFAULTS
 from firmware_sim.mjcf import (
@@ -90,13 +91,16 @@ def describe_hand(hand: Any, servos: tuple[ServoDesc, ...] = (), side: Side = Si
     servos; without servos a kinematic model (views and renders of a hand that has none)."""
     fingers = []
     for finger in hand.fingers.values():
-        if finger.name == WRIST or not finger.length_mm > 0:   # linear joints, a wrist (ORCA, HopeJr)
-            joints = tuple(JointDesc(j.channel, j.min_deg * DEG, j.max_deg * DEG) for j in finger.joints)
-            bones = nominal_bones(finger.name, [j.channel.split(".", 1)[1] for j in finger.joints])
-        else:
-            joints = tuple(JointDesc(j.channel, j.min_deg * DEG, j.max_deg * DEG, (j.a_mm / 1000.0, j.b_mm / 1000.0))
-                           for j in finger.joints)
+        tendon_finger = finger.name != WRIST and finger.length_mm > 0   # else linear joints, a wrist (ORCA, HopeJr)
+        joints = tuple(JointDesc(j.channel, j.min_deg * DEG, j.max_deg * DEG, None, j.follows)
+                       if j.kind is JointKind.PASSIVE else
+                       JointDesc(j.channel, j.min_deg * DEG, j.max_deg * DEG,
+                                 (j.a_mm / 1000.0, j.b_mm / 1000.0) if tendon_finger else None)
+                       for j in finger.joints)
+        if tendon_finger:
             bones = tuple(b / 1000.0 for b in finger.bones_mm)
+        else:
+            bones = nominal_bones(finger.name, [j.channel.split(".", 1)[1] for j in finger.joints])
         fingers.append(FingerDesc(finger.name, bones, joints))
     return HandDesc(hand.name, tuple(fingers), servos, DEFAULTS["tendon_stiffness_n_per_mm"] * 1000.0,
                     DEFAULTS["tendon_preload_n"], DEFAULTS["spring_gain"], side, gravity)
