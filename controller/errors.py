@@ -36,6 +36,7 @@ class BusFault(Exception):
         super().__init__(message)
         self.message = message
         self.servo_id = servo_id
+        self.result: object | None = None     # the run's LoopResult, when the realtime loop raised it
 
     def __str__(self) -> str:
         if self.servo_id is None:

@@ -454,14 +454,14 @@ class SdkBus(Bus):
             if table.has(Reg.STATUS_RETURN_LEVEL):
                 level = self.read_register(sid, Reg.STATUS_RETURN_LEVEL)
                 if level != self.reply_all_level:
-                    self._write_eeprom_or_ram(sid, Reg.STATUS_RETURN_LEVEL, self.reply_all_level, reply=False)
+                    self.write_setting(sid, Reg.STATUS_RETURN_LEVEL, self.reply_all_level, reply=False)
                     level_set.append(sid)
             delay = self.read_register(sid, Reg.RETURN_DELAY)
             if delay != 0:
                 if self.read_register(sid, Reg.TORQUE_ENABLE):
                     delay_kept.append(sid)
                 else:
-                    self._write_eeprom_or_ram(sid, Reg.RETURN_DELAY, 0)
+                    self.write_setting(sid, Reg.RETURN_DELAY, 0)
                     delay_set.setdefault(delay * table.units.return_delay_us, []).append(sid)
         if level_set:
             self._note(f"servo {format_ids(level_set)}: Status Return Level set to {self.reply_all_level} "
@@ -600,7 +600,9 @@ class SdkBus(Bus):
             self.stats.errors += 1
             raise BusError(f"servo {servo_id}: write of {reg.value}={value} refused: {problem}", servo_id=servo_id)
 
-    def _write_eeprom_or_ram(self, servo_id: int, reg: Reg, value: int, reply: bool = True) -> None:
+    def write_setting(self, servo_id: int, reg: Reg, value: int, reply: bool = True) -> None:
+        """Write one register wherever it lives: an EEPROM one with the model's lock opened around the
+        write (Feetech's), a RAM one as it is. Not for a servo whose torque is on (EEPROM refuses)."""
         r = self._model(servo_id).table[reg]
         if r.area is Area.EEPROM:
             self._eeprom_unlock(servo_id)
@@ -622,7 +624,7 @@ class SdkBus(Bus):
                            servo_id=on[0])
         for sid in ids:
             value = values[sid] if isinstance(values, Mapping) else values
-            self._write_eeprom_or_ram(sid, reg, value)
+            self.write_setting(sid, reg, value)
 
     def _sync_write(self, reg: Reg, values: Mapping[int, int]) -> None:
         """Sync-write one register to many servos (one broadcast packet, no replies)."""

@@ -215,6 +215,6 @@ def _report(hand: Any, stats_path: str | None, force: bool, server: Any) -> int:
     print(line, file=sys.stderr)
     if result.fault is not None and result.exit_code == EXIT_BUS_FAULT:
         fault = BusFault(result.fault, result.fault_servo)
-        fault.result = result  # type: ignore[attr-defined]   # as the loop attaches it: the CLI's one line says
+        fault.result = result   # as the loop attaches it: the CLI's one line says
         raise fault                                          # whether torque off was confirmed, and exits 3
     return result.exit_code

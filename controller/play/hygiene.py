@@ -11,12 +11,14 @@ with the fix. ``play``, ``session`` and ``calibrate`` all run it when they open 
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
 from controller.bus.base import TRANSIENT_ERRORS, Bus, BusError
-from controller.bus.tables import Area, OperatingMode, Reg
+from controller.bus.serialbus import SdkBus
+from controller.bus.tables import Area, ControlTable, OperatingMode, Reg
 from controller.errors import UserError
 from controller.play.ending import critical
 
@@ -52,9 +54,7 @@ def check_servo_modes(bus: Bus, ids: Sequence[int] | None = None, write_eeprom: 
     """Restore every listed servo's operating mode, force limit and status return level (see the
     module docstring); ``say`` gets one line per change. A bus without registers (a dry run) has
     nothing to check. UserError if an EEPROM change is needed but ``write_eeprom`` is off."""
-    read = getattr(bus, "read_register", None)
-    models = getattr(bus, "models", None)
-    if read is None or not isinstance(models, dict):
+    if not isinstance(bus, SdkBus):     # a dry run or an emulated line without registers
         return []
     ids = list(ids) if ids is not None else list(bus.ids)
     fixes = [fix for sid in ids for fix in _differences(bus, sid)]
@@ -73,8 +73,8 @@ def check_servo_modes(bus: Bus, ids: Sequence[int] | None = None, write_eeprom: 
     return fixes
 
 
-def _differences(bus: Bus, sid: int) -> list[ModeFix]:
-    model = bus.models[sid]  # type: ignore[attr-defined]
+def _differences(bus: SdkBus, sid: int) -> list[ModeFix]:
+    model = bus.models[sid]
     table = model.table
     out: list[ModeFix] = []
     position = table.operating_modes.get(OperatingMode.POSITION)
@@ -112,8 +112,8 @@ def _differences(bus: Bus, sid: int) -> list[ModeFix]:
     return out
 
 
-def _in_eeprom(table: object, reg: Reg) -> bool:
-    return table[reg].area is Area.EEPROM  # type: ignore[index]
+def _in_eeprom(table: ControlTable, reg: Reg) -> bool:
+    return table[reg].area is Area.EEPROM
 
 
 def _retried(call: Callable[[], T]) -> T:
@@ -128,24 +128,24 @@ def _retried(call: Callable[[], T]) -> T:
     raise AssertionError("unreachable")
 
 
-def _read(bus: Bus, sid: int, reg: Reg) -> int:
-    return _retried(lambda: int(bus.read_register(sid, reg)))  # type: ignore[attr-defined]
+def _read(bus: SdkBus, sid: int, reg: Reg) -> int:
+    return _retried(lambda: int(bus.read_register(sid, reg)))
 
 
-def _write(bus: Bus, fix: ModeFix) -> None:
+def _write(bus: SdkBus, fix: ModeFix) -> None:
     if fix.reg is Reg.OPERATING_MODE:
         bus.set_operating_mode([fix.servo_id], OperatingMode.POSITION)
     else:
-        bus._write_eeprom_or_ram(fix.servo_id, fix.reg, fix.wanted)  # type: ignore[attr-defined]
+        bus.write_setting(fix.servo_id, fix.reg, fix.wanted)
 
 
-def _apply(bus: Bus, fixes: Sequence[ModeFix]) -> None:
+def _apply(bus: SdkBus, fixes: Sequence[ModeFix]) -> None:
     """The writes: torque off for the servos whose EEPROM changes, then each register, then a check."""
     eeprom_ids = sorted({f.servo_id for f in fixes if f.eeprom})
     if eeprom_ids:
         _retried(lambda: bus.set_torque(eeprom_ids, False))
     for fix in fixes:
-        _retried(lambda fix=fix: _write(bus, fix))   # type: ignore[misc]
+        _retried(functools.partial(_write, bus, fix))
     for fix in fixes:
         now = _read(bus, fix.servo_id, fix.reg)
         if now != fix.wanted:
@@ -156,12 +156,11 @@ def _apply(bus: Bus, fixes: Sequence[ModeFix]) -> None:
 def return_delay_notes(bus: Bus, ids: Sequence[int]) -> list[str]:
     """With EEPROM writes off: one line naming the servos whose Return Delay Time is not 0 (left as
     it is; each reply comes that much later, which costs loop rate)."""
-    models = getattr(bus, "models", None)
-    if getattr(bus, "read_register", None) is None or not isinstance(models, dict):
+    if not isinstance(bus, SdkBus):
         return []
     slow: dict[float, list[int]] = {}
     for sid in ids:
-        table = models[sid].table
+        table = bus.models[sid].table
         if table.has(Reg.RETURN_DELAY):
             raw = _read(bus, sid, Reg.RETURN_DELAY)
             if raw:

@@ -217,14 +217,14 @@ class RealtimeLoop:
         state = self.state
         pending = state.pending_error
         if isinstance(pending, BusFault):
-            pending.result = result  # type: ignore[attr-defined]
+            pending.result = result
             raise pending
         if pending is not None and not isinstance(pending, (BusError, KeyboardInterrupt)):
             pending.result = result  # type: ignore[attr-defined]   # an unexpected error: its run's stats too
             raise pending
         if state.fault is not None:
             fault = BusFault(state.fault.reason, state.fault.servo_id)
-            fault.result = result  # type: ignore[attr-defined]
+            fault.result = result
             raise fault
         return result
 

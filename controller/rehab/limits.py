@@ -9,12 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from controller.errors import UserError
 from controller.names import CHANNELS
 from controller.rehab.poses import Posture
 from controller.rehab.profile import Profile
 from controller.rehab.romspec import Bound, RomSpec, SpeedSpec
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
 ConstraintFn = Callable[[list[float]], tuple[list[float], tuple[str, ...]]]
 
@@ -45,22 +49,22 @@ class HandView:
     safety_load: dict[int, float] | None = None   # the hand's own load back-off threshold per servo id
 
     @classmethod
-    def of(cls, hand: object) -> HandView:
-        """Adapt a ``controller.model.hand.HandModel``; a hand whose channels are not the default
-        hand's 15 is refused in one line (sessions are written for those joints)."""
-        channels = tuple(getattr(hand, "channels", ()) or CHANNELS)
+    def of(cls, hand: HandModel) -> HandView:
+        """Adapt a hand model; a hand whose channels are not the default hand's 15 is refused in one
+        line (sessions are written for those joints)."""
+        channels = hand.channels
         if channels != CHANNELS:
             from controller.errors import UserError
 
             raise UserError(f"rehab sessions run on hands with the default hand's 15 channels "
-                            f"({CHANNELS[0]} .. {CHANNELS[-1]}); {getattr(hand, 'name', 'this hand')} has "
-                            f"{len(channels)} ({', '.join(channels[:3])}, ...)", getattr(hand, "source", None))
-        raw = getattr(hand, "raw", {}) or {}
-        servos = {}
+                            f"({CHANNELS[0]} .. {CHANNELS[-1]}); {hand.name} has "
+                            f"{len(channels)} ({', '.join(channels[:3])}, ...)", hand.source)
+        raw = hand.raw
+        servos: dict[int, str] = {}
         for item in ((raw.get("servos") or {}).get("list") or []):
             if isinstance(item, dict) and "id" in item and "channel" in item:
                 servos[int(item["id"])] = str(item["channel"])
-        cons = getattr(hand, "constraints", None)
+        cons = hand.constraints
         safety = raw.get("safety") or {}
         default = safety.get("load_threshold")
         per = safety.get("load_thresholds") or {}
@@ -69,11 +73,11 @@ class HandView:
             given = {sid: per.get(sid, default) for sid in servos}
             safety_load = {sid: float(v) for sid, v in given.items() if isinstance(v, (int, float))}
         return cls(
-            source=str(getattr(hand, "source", "hand")),
-            lo_deg=tuple(float(v) for v in hand.theta_min_deg),  # type: ignore[attr-defined]
-            hi_deg=tuple(float(v) for v in hand.theta_max_deg),  # type: ignore[attr-defined]
-            max_speed_dps=tuple(float(v) for v in hand.max_speed_dps),  # type: ignore[attr-defined]
-            constrain=cons.apply_tick if cons is not None else None,
+            source=str(hand.source or "hand"),
+            lo_deg=tuple(float(v) for v in hand.theta_min_deg),
+            hi_deg=tuple(float(v) for v in hand.theta_max_deg),
+            max_speed_dps=tuple(float(v) for v in hand.max_speed_dps),
+            constrain=cons.apply_tick,
             servo_channels=servos,
             safety_load=safety_load,
         )
