@@ -29,8 +29,8 @@ def _csv(path: Path) -> tuple[list[str], np.ndarray]:
 
 def _shipped_for(hand: Path) -> list[Path]:
     """Every shipped gesture the hand can form (those naming a channel it lacks are refused, tested
-    elsewhere), apart from the three of the fast test; on the left hand (a mirror of the right: the
-    same servos and routing) only those that spread the fingers, where the side changes the signs."""
+    elsewhere), apart from the three of the fast test. The left hand plays them all too: its servos
+    are inverted differently (ORCA's signed map), so every gesture checks its own goals."""
     from controller.errors import UserError
     from controller.motion.load import load_motion
 
@@ -41,7 +41,7 @@ def _shipped_for(hand: Path) -> list[Path]:
             load_motion(path, model)
         except UserError:
             continue
-        if path not in GESTURES and (hand == HANDS[0] or path.parent.name == "abduction"):
+        if path not in GESTURES:
             out.append(path)
     return out
 
