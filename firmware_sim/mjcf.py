@@ -371,9 +371,7 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     """The MJCF text of the hand (and objects to grasp)."""
     mirror = _Mirror(desc.side is Side.LEFT)
     side = desc.side.value
-    springs = joint_springs(desc)
     inertia = joint_inertia(desc, timestep)
-    carried = carried_inertia(desc)
     cls = f"handctl_{side}"
     x = _Xml()
     x.open("mujoco", model=f"{desc.name} ({side} hand)")
@@ -383,6 +381,18 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     # spring (its one taut tendon also crosses another joint) would sag by ~1-2° under its own weight
     x.leaf("option", timestep=f"{timestep:g}", integrator="implicitfast",
            gravity="0 0 -9.81" if desc.gravity else "0 0 0")
+    _defaults(x, desc, cls, mirror)
+    _worldbody(x, desc, objects, cls, mirror, inertia)
+    _tendons(x, desc)
+    _actuators(x, desc, inertia)
+    _equalities(x, desc)
+    _sensors(x, desc)
+    x.close("mujoco")
+    return "\n".join(x.lines) + "\n"
+
+
+def _defaults(x: _Xml, desc: HandDesc, cls: str, mirror: _Mirror) -> None:
+    """The default classes: the hand's joints, the two joint axes, visual and collision geoms, the servo."""
     x.open("default")
     x.open("default", class_=cls)
     x.leaf("joint", type="hinge", limited="true", solreflimit=LIMIT_SOLREF, solimplimit=LIMIT_SOLIMP)
@@ -408,6 +418,12 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
     x.close("default")
     x.close("default")
 
+
+def _worldbody(x: _Xml, desc: HandDesc, objects: Sequence[ObjectDesc], cls: str, mirror: _Mirror,
+               inertia: dict[str, float]) -> None:
+    """A light, the palm (turned by the wrist's joints, if any) with its fingers, and the objects."""
+    springs = joint_springs(desc)
+    carried = carried_inertia(desc)
     x.open("worldbody")
     x.leaf("light", name="key", pos="0.3 -0.5 0.6", dir="-0.4 0.6 -0.6", directional="true")
     top = palm_length(desc)
@@ -430,6 +446,9 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
         _object(x, o, i, mirror)
     x.close("worldbody")
 
+
+def _tendons(x: _Xml, desc: HandDesc) -> None:
+    """One fixed tendon per servo: length = −Σ r_j θ_j over the joints it crosses."""
     x.open("tendon")
     for s in desc.servos:
         x.open("fixed", name=f"{mjcf_name(s.channel)}_tendon")
@@ -438,6 +457,9 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
         x.close("fixed")
     x.close("tendon")
 
+
+def _actuators(x: _Xml, desc: HandDesc, inertia: dict[str, float]) -> None:
+    """One stiff pull-only spring per servo on its tendon (a 1:1 servo's link pushes as well)."""
     x.open("actuator")
     for s in desc.servos:
         ks = s.stiffness(desc)
@@ -452,26 +474,30 @@ def build_mjcf(desc: HandDesc, objects: Sequence[ObjectDesc] = (), timestep: flo
                biasprm=_fmt(-desc.preload_n, -ks, -tendon_damping(desc, s, inertia)))
     x.close("actuator")
 
-    followers = [j for j in desc.joints() if j.follows is not None]
-    if followers:
-        # a passive joint has no actuator: a joint equality keeps it at k times its driver, as the
-        # hand config's rule says (a soft constraint, settling in a few ms)
-        x.open("equality")
-        for j in followers:
-            driver, k = j.follows or ("", 0.0)
-            x.leaf("joint", name=f"{mjcf_name(j.channel)}_follows", joint1=mjcf_name(j.channel),
-                   joint2=mjcf_name(driver), polycoef=_fmt(0.0, k, 0.0, 0.0, 0.0), solref=FOLLOW_SOLREF)
-        x.close("equality")
 
+def _equalities(x: _Xml, desc: HandDesc) -> None:
+    """A joint equality per passive joint (none, and no section, when the hand has none)."""
+    followers = [j for j in desc.joints() if j.follows is not None]
+    if not followers:
+        return
+    # a passive joint has no actuator: a joint equality keeps it at k times its driver, as the
+    # hand config's rule says (a soft constraint, settling in a few ms)
+    x.open("equality")
+    for j in followers:
+        driver, k = j.follows or ("", 0.0)
+        x.leaf("joint", name=f"{mjcf_name(j.channel)}_follows", joint1=mjcf_name(j.channel),
+               joint2=mjcf_name(driver), polycoef=_fmt(0.0, k, 0.0, 0.0, 0.0), solref=FOLLOW_SOLREF)
+    x.close("equality")
+
+
+def _sensors(x: _Xml, desc: HandDesc) -> None:
+    """Every joint's angle and every servo's actuator force."""
     x.open("sensor")
     for j in desc.joints():
         x.leaf("jointpos", name=f"{mjcf_name(j.channel)}_pos", joint=mjcf_name(j.channel))
     for s in desc.servos:
         x.leaf("actuatorfrc", name=f"{mjcf_name(s.channel)}_force", actuator=f"{mjcf_name(s.channel)}_act")
     x.close("sensor")
-    x.close("mujoco")
-    return "\n".join(x.lines) + "\n"
-
 
 def _bodies(f: FingerDesc) -> list[tuple[JointDesc, list[JointDesc]]]:
     """The finger's bodies: each flexion joint with the joints that turn its bone. An abduction joint
