@@ -33,6 +33,7 @@ pair). Passive joints carry no tendon and are not simulated.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -136,6 +137,83 @@ def _solve_linear(a: list[list[float]], b: list[float]) -> list[float]:
         s = m[r][n] - sum(m[r][c] * x[c] for c in range(r + 1, n))
         x[r] = s / d
     return x
+
+
+_Energy = Callable[[list[float]], tuple[float, list[float], list[list[float]]]]
+
+
+def _energy_of(g: Group, exc: list[float], stiff: list[float], pres: list[float],
+               spasm_list: list[Sequence[tuple[float, float, float]]]) -> _Energy:
+    """The group's elastic energy as a function of its joint angles, with its gradient and Hessian:
+    the joints' extension springs (stiffened over a spasm's range) and the taut tendons (a slack
+    one stores nothing; a two-way link pushes as well)."""
+    joints = g.joints
+    n = len(joints)
+    two_way = [t.two_way for t in g.tendons]
+    arms = g.arms
+    live = [i for i, t in enumerate(g.tendons) if not t.snapped]
+
+    def energy_grad(th: list[float]) -> tuple[float, list[float], list[list[float]]]:
+        e = 0.0
+        grad = [0.0] * n
+        hess = [[0.0] * n for _ in range(n)]
+        for a, j in enumerate(joints):
+            x = th[a]
+            e += j.tau0 * x + 0.5 * j.k * x * x
+            grad[a] = j.tau0 + j.k * x
+            hess[a][a] = j.k
+            for lo, hi, gain in spasm_list[a]:
+                extra = (gain - 1.0) * j.k
+                if x > lo:
+                    d = min(x, hi) - lo
+                    grad[a] += extra * d
+                    e += extra * (0.5 * d * d + (d * (x - hi) if x > hi else 0.0))
+                    if x < hi:
+                        hess[a][a] += extra
+        for i in live:
+            r = arms[i]
+            K = stiff[i]
+            d = exc[i] + pres[i] - sum(r[a] * th[a] for a in range(n))
+            if d > 0.0 or two_way[i]:
+                e += 0.5 * K * d * d
+                for a in range(n):
+                    if r[a]:
+                        grad[a] -= K * d * r[a]
+                        for b in range(n):
+                            if r[b]:
+                                hess[a][b] += K * r[a] * r[b]
+        return e, grad, hess
+
+    return energy_grad
+
+
+def _least_energy(energy_grad: _Energy, theta: list[float], lo: list[float], hi: list[float]) -> list[float]:
+    """Projected Newton with backtracking from `theta` (clamped into [lo, hi]): joints pressed against
+    a stop are held there, the rest take a Newton step on their sub-Hessian."""
+    n = len(theta)
+    theta = [min(max(x, lo[a]), hi[a]) for a, x in enumerate(theta)]
+    e0, grad, hess = energy_grad(theta)
+    for _ in range(40):
+        free = [a for a in range(n)
+                if not ((theta[a] <= lo[a] + 1e-12 and grad[a] > 0) or (theta[a] >= hi[a] - 1e-12 and grad[a] < 0))]
+        if not free or max(abs(grad[a]) for a in free) < 1e-7:
+            break
+        sub = [[hess[a][b] for b in free] for a in free]
+        step = _solve_linear(sub, [-grad[a] for a in free])
+        alpha = 1.0
+        while True:
+            trial = theta[:]
+            for idx, a in enumerate(free):
+                trial[a] = min(max(theta[a] + alpha * step[idx], lo[a]), hi[a])
+            e1, g1, h1 = energy_grad(trial)
+            if e1 <= e0 + 1e-12 or alpha < 1e-6:
+                break
+            alpha *= 0.5
+        moved = max(abs(trial[a] - theta[a]) for a in range(n))
+        theta, e0, grad, hess = trial, e1, g1, h1
+        if moved < 1e-12:
+            break
+    return theta
 
 
 class TendonHand:
@@ -315,71 +393,16 @@ class TendonHand:
         return min(max(x, e0 + 0.05 * w), e1 - 0.05 * w)
 
     def _equilibrium(self, g: Group, exc: list[float], spasms: dict[str, list]) -> None:
+        """The group's statics at these excursions: the joint angles of least elastic energy inside
+        the joints' ranges, then each tendon's stretch and tension there."""
         joints = g.joints
         n = len(joints)
         stiff = [self._stiffness(t) for t in g.tendons]
         pres = [self.T0 / k for k in stiff]
-        two_way = [t.two_way for t in g.tendons]
         arms = g.arms
-        live = [i for i, t in enumerate(g.tendons) if not t.snapped]
-        theta = [j.theta for j in joints]
-        spasm_list = [spasms.get(j.name, ()) for j in joints]
-
-        def energy_grad(th: list[float]) -> tuple[float, list[float], list[list[float]]]:
-            e = 0.0
-            grad = [0.0] * n
-            hess = [[0.0] * n for _ in range(n)]
-            for a, j in enumerate(joints):
-                x = th[a]
-                e += j.tau0 * x + 0.5 * j.k * x * x
-                grad[a] = j.tau0 + j.k * x
-                hess[a][a] = j.k
-                for lo, hi, gain in spasm_list[a]:
-                    extra = (gain - 1.0) * j.k
-                    if x > lo:
-                        d = min(x, hi) - lo
-                        grad[a] += extra * d
-                        e += extra * (0.5 * d * d + (d * (x - hi) if x > hi else 0.0))
-                        if x < hi:
-                            hess[a][a] += extra
-            for i in live:
-                r = arms[i]
-                K = stiff[i]
-                d = exc[i] + pres[i] - sum(r[a] * th[a] for a in range(n))
-                if d > 0.0 or two_way[i]:
-                    e += 0.5 * K * d * d
-                    for a in range(n):
-                        if r[a]:
-                            grad[a] -= K * d * r[a]
-                            for b in range(n):
-                                if r[b]:
-                                    hess[a][b] += K * r[a] * r[b]
-            return e, grad, hess
-
-        lo = [j.lo for j in joints]
-        hi = [j.hi for j in joints]
-        theta = [min(max(x, lo[a]), hi[a]) for a, x in enumerate(theta)]
-        e0, grad, hess = energy_grad(theta)
-        for _ in range(40):
-            free = [a for a in range(n)
-                    if not ((theta[a] <= lo[a] + 1e-12 and grad[a] > 0) or (theta[a] >= hi[a] - 1e-12 and grad[a] < 0))]
-            if not free or max(abs(grad[a]) for a in free) < 1e-7:
-                break
-            sub = [[hess[a][b] for b in free] for a in free]
-            step = _solve_linear(sub, [-grad[a] for a in free])
-            alpha = 1.0
-            while True:
-                trial = theta[:]
-                for idx, a in enumerate(free):
-                    trial[a] = min(max(theta[a] + alpha * step[idx], lo[a]), hi[a])
-                e1, g1, h1 = energy_grad(trial)
-                if e1 <= e0 + 1e-12 or alpha < 1e-6:
-                    break
-                alpha *= 0.5
-            moved = max(abs(trial[a] - theta[a]) for a in range(n))
-            theta, e0, grad, hess = trial, e1, g1, h1
-            if moved < 1e-12:
-                break
+        energy_grad = _energy_of(g, exc, stiff, pres, [spasms.get(j.name, ()) for j in joints])
+        theta = _least_energy(energy_grad, [j.theta for j in joints], [j.lo for j in joints],
+                              [j.hi for j in joints])
         for a, j in enumerate(joints):
             j.theta = theta[a]
         for i, t in enumerate(g.tendons):
