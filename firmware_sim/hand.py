@@ -444,13 +444,39 @@ def load_hand_sim(path: str | Path) -> TendonHand:
     data = load_yaml(path)
     if not isinstance(data, dict):
         raise SimConfigError("hand config: expected a mapping at the top", source, 1)
+    fingers = _read_fingers(data, source)
+    tendons = _read_servos(data, Path(path), fingers.joints, source)
+    raw_bus = data.get("bus")
+    bus = raw_bus if isinstance(raw_bus, dict) else {}
+    protocol = bus.get("protocol")
+    if protocol is not None and protocol not in ("dynamixel", "feetech"):
+        raise SimConfigError(f"bus.protocol {protocol!r}, expected dynamixel or feetech", source,
+                             line_of(bus, "protocol"))
+    hand = TendonHand(source, fingers.joints, tendons, protocol, line_of(bus, "protocol"),
+                      _read_params(data, source))
+    hand.geometry = fingers.geometry
+    hand.passive = fingers.passive
+    hand.joint_order = tuple(fingers.order)
+    return hand
+
+
+@dataclass
+class _Fingers:
+    """What the `fingers` section gives the plant: its joints, passive joints, bone geometry, and
+    every joint name in config order."""
+
+    joints: dict[str, Joint] = field(default_factory=dict)
+    geometry: dict[str, FingerGeometry] = field(default_factory=dict)
+    passive: dict[str, PassiveJoint] = field(default_factory=dict)
+    order: list[str] = field(default_factory=list)
+
+
+def _read_fingers(data: Any, source: str) -> _Fingers:
+    """The joints of every finger (a passive one by its rule) and the fingers' geometry."""
     fingers = data.get("fingers")
     if not isinstance(fingers, dict):
         raise SimConfigError("hand config: missing `fingers` mapping", source, getattr(data, "line", 1))
-    joints: dict[str, Joint] = {}
-    geometry: dict[str, FingerGeometry] = {}
-    passive: dict[str, PassiveJoint] = {}
-    order: list[str] = []
+    out = _Fingers()
     for fname, f in fingers.items():
         fj = f.get("joints") if isinstance(f, dict) else None
         if not isinstance(fj, dict):
@@ -458,25 +484,30 @@ def load_hand_sim(path: str | Path) -> TendonHand:
                                  line_of(fingers, fname))
         for jname, spec in fj.items():
             what = f"joint {fname}.{jname}"
-            order.append(f"{fname}.{jname}")
+            out.order.append(f"{fname}.{jname}")
             if isinstance(spec, dict) and spec.get("kind") == "passive":
-                passive[f"{fname}.{jname}"] = _passive(fname, jname, spec, fj, source)
+                out.passive[f"{fname}.{jname}"] = _passive(fname, jname, spec, fj, source)
                 continue
             lo = _num(spec, "min_deg", source, what)
             hi = _num(spec, "max_deg", source, what)
             if not lo <= 0.0 <= hi or lo >= hi:
                 raise SimConfigError(f"{what}: min_deg {lo} / max_deg {hi}, expected min_deg <= 0 <= max_deg",
                                      source, spec.line if isinstance(spec, LineMap) else None)
-            joints[f"{fname}.{jname}"] = Joint(f"{fname}.{jname}", lo * DEG, hi * DEG)
+            out.joints[f"{fname}.{jname}"] = Joint(f"{fname}.{jname}", lo * DEG, hi * DEG)
         geo = _geometry(f, len(fj))
         if geo is not None:
-            geometry[fname] = geo
+            out.geometry[fname] = geo
+    return out
+
+
+def _read_servos(data: Any, path: Path, joints: dict[str, Joint], source: str) -> list[Tendon]:
+    """One tendon per entry of `servos.list` (a 1:1 or coupled servo as a tendon too)."""
     servos = data.get("servos")
     if not isinstance(servos, dict) or not isinstance(servos.get("list"), list):
         raise SimConfigError("hand config has no `servos.list`; expected the servos to simulate "
                              "(id, channel, routing per servo)", source, getattr(servos, "line", None) or 1)
     defaults = servos.get("defaults") or {}
-    calib = _load_calibration(data, Path(path))
+    calib = _load_calibration(data, path)
     tendons: list[Tendon] = []
     seen: set[int] = set()
     for entry in servos["list"]:
@@ -492,37 +523,42 @@ def load_hand_sim(path: str | Path) -> TendonHand:
         kind = entry.get("transmission", defaults.get("transmission", "tendon"))
         if kind in ("linear", "coupled"):
             tendons.append(_linear_tendon(entry, defaults, sid, joints, calib, source, line))
-            continue
-        if kind != "tendon":
+        elif kind == "tendon":
+            tendons.append(_routed_tendon(entry, defaults, sid, joints, calib, source, line))
+        else:
             raise SimConfigError(f"servo {sid}: transmission {kind!r}, expected tendon, linear or coupled",
                                  source, line)
-        routing = entry.get("routing") or {}
-        if not isinstance(routing, dict) or not routing:
-            raise SimConfigError(f"servo {sid}: `routing` must map joints to moment arms (mm/rad)", source, line)
-        for jname, arm in routing.items():
-            if jname not in joints:
-                raise SimConfigError(f"servo {sid}: routing names unknown joint {jname!r}", source, line)
-            signed = jname.endswith(".abd") and jname != entry.get("channel")
-            if isinstance(arm, bool) or not isinstance(arm, (int, float)) or (arm <= 0 and not signed) or arm == 0:
-                raise SimConfigError(f"servo {sid}: moment arm at {jname} is {arm!r}, expected a number > 0",
-                                     source, line)
-        pulley = _num(entry, "pulley_radius_mm", source, f"servo {sid}",
-                      _num(defaults, "pulley_radius_mm", source, "servos.defaults", 12.0))
-        direction = int(entry.get("direction", defaults.get("direction", 1)))
-        if direction not in (1, -1) or pulley <= 0:
-            raise SimConfigError(f"servo {sid}: direction must be 1 or -1 and pulley_radius_mm > 0", source, line)
-        model = entry.get("model", defaults.get("model"))
-        cal = calib.get(sid, {})
-        zero = cal.get("zero_ticks")
-        tendons.append(Tendon(sid, str(entry.get("channel", "")), {k: float(v) for k, v in routing.items()},
-                              pulley, direction, float(zero) if zero is not None else 2048.0,
-                              str(model) if model else None, line or 0, cal.get("min_ticks"), cal.get("max_ticks")))
-    raw_bus = data.get("bus")
-    bus = raw_bus if isinstance(raw_bus, dict) else {}
-    protocol = bus.get("protocol")
-    if protocol is not None and protocol not in ("dynamixel", "feetech"):
-        raise SimConfigError(f"bus.protocol {protocol!r}, expected dynamixel or feetech", source,
-                             line_of(bus, "protocol"))
+    return tendons
+
+
+def _routed_tendon(entry: Any, defaults: Any, sid: int, joints: dict[str, Joint], calib: dict[int, dict[str, float]],
+                   source: str, line: int | None) -> Tendon:
+    """A tendon servo: its routing (moment arms per joint), pulley, direction and calibrated zero."""
+    routing = entry.get("routing") or {}
+    if not isinstance(routing, dict) or not routing:
+        raise SimConfigError(f"servo {sid}: `routing` must map joints to moment arms (mm/rad)", source, line)
+    for jname, arm in routing.items():
+        if jname not in joints:
+            raise SimConfigError(f"servo {sid}: routing names unknown joint {jname!r}", source, line)
+        signed = jname.endswith(".abd") and jname != entry.get("channel")
+        if isinstance(arm, bool) or not isinstance(arm, (int, float)) or (arm <= 0 and not signed) or arm == 0:
+            raise SimConfigError(f"servo {sid}: moment arm at {jname} is {arm!r}, expected a number > 0",
+                                 source, line)
+    pulley = _num(entry, "pulley_radius_mm", source, f"servo {sid}",
+                  _num(defaults, "pulley_radius_mm", source, "servos.defaults", 12.0))
+    direction = int(entry.get("direction", defaults.get("direction", 1)))
+    if direction not in (1, -1) or pulley <= 0:
+        raise SimConfigError(f"servo {sid}: direction must be 1 or -1 and pulley_radius_mm > 0", source, line)
+    model = entry.get("model", defaults.get("model"))
+    cal = calib.get(sid, {})
+    zero = cal.get("zero_ticks")
+    return Tendon(sid, str(entry.get("channel", "")), {k: float(v) for k, v in routing.items()},
+                  pulley, direction, float(zero) if zero is not None else 2048.0,
+                  str(model) if model else None, line or 0, cal.get("min_ticks"), cal.get("max_ticks"))
+
+
+def _read_params(data: Any, source: str) -> dict[str, float]:
+    """The plant's physics constants: DEFAULTS, overridden by the config's `sim:` section."""
     params = dict(DEFAULTS)
     sim = data.get("sim")
     if isinstance(sim, dict):
@@ -531,11 +567,7 @@ def load_hand_sim(path: str | Path) -> TendonHand:
                 params[key] = _num(sim, key, source, "sim")
                 if params[key] < 0 or (key.endswith("stiffness_n_per_mm") and params[key] <= 0):
                     raise SimConfigError(f"sim: {key} must be positive", source, line_of(sim, key))
-    hand = TendonHand(source, joints, tendons, protocol, line_of(bus, "protocol"), params)
-    hand.geometry = geometry
-    hand.passive = passive
-    hand.joint_order = tuple(order)
-    return hand
+    return params
 
 
 DEFAULT_BONE_RATIO = (5.0, 3.0, 2.0)                           # the controller's defaults (docs/model.md)
