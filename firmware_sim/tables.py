@@ -186,6 +186,16 @@ def _require(mapping: Any, key: str, kind: type | tuple[type, ...], source: str,
     return value
 
 
+REGISTER_KEYS = frozenset({"addr", "size", "access", "area", "default", "min", "max", "signed", "sign",
+                           "choices", "limit"})
+NEEDED_REGISTERS = ("model_number", "id", "baud_rate", "return_delay_time", "status_return_level",
+                    "torque_enable", "goal_position", "present_position", "min_position_limit",
+                    "max_position_limit", "present_temperature", "temperature_limit")
+PHYSICS_KEYS = ("ticks_per_rev", "max_rpm", "stall_torque_nm", "stall_current_ma", "nominal_voltage_v",
+                "velocity_unit_rpm", "acceleration_unit_rpm2", "current_unit_ma", "voltage_unit_v",
+                "ambient_c", "thermal_rise_at_stall_c", "thermal_time_constant_s", "position_center")
+
+
 def parse_table(data: Any, source: str) -> ControlTable:
     """Validate a loaded table file and build its ControlTable."""
     if not isinstance(data, dict):
@@ -200,62 +210,11 @@ def parse_table(data: Any, source: str) -> ControlTable:
         raise SimConfigError(f"byte_order {byteorder!r}, expected little or big", source,
                              line_of(data, "byte_order"))
     size = _require(data, "table_size", int, source, "control table")
-    regs_in = _require(data, "registers", dict, source, "control table")
-    registers: dict[str, Register] = {}
-    occupied: dict[int, str] = {}
-    for name, spec in regs_in.items():
-        line = regs_in.line_of(name)
-        what = f"register {name}"
-        if not isinstance(spec, dict):
-            raise SimConfigError(f"{what}: expected a mapping {{addr, size, access, area, default}}", source, line)
-        unknown = set(spec) - {"addr", "size", "access", "area", "default", "min", "max", "signed", "sign",
-                               "choices", "limit"}
-        if unknown:
-            raise SimConfigError(f"{what}: unknown key(s) {sorted(unknown)}", source, line)
-        addr = _require(spec, "addr", int, source, what)
-        rsize = _require(spec, "size", int, source, what)
-        if rsize not in (1, 2, 4) or addr < 0 or addr + rsize > size:
-            raise SimConfigError(f"{what}: addr {addr} size {rsize} does not fit a table of {size} bytes "
-                                 "with size 1, 2 or 4", source, line)
-        access = _require(spec, "access", str, source, what)
-        area = _require(spec, "area", str, source, what)
-        if access not in ("R", "RW") or area not in ("eeprom", "ram"):
-            raise SimConfigError(f"{what}: access {access!r} / area {area!r}, expected R|RW and eeprom|ram",
-                                 source, line)
-        sign = spec.get("sign", "twos" if spec.get("signed") else "none")
-        if sign not in SIGN_KINDS:
-            raise SimConfigError(f"{what}: sign {sign!r}, expected one of {SIGN_KINDS}", source, line)
-        for a in range(addr, addr + rsize):
-            if a in occupied:
-                raise SimConfigError(f"{what}: overlaps register {occupied[a]} at address {a}", source, line)
-            occupied[a] = name
-        choices = spec.get("choices")
-        reg = Register(
-            name=name, addr=addr, size=rsize, writable=access == "RW", eeprom=area == "eeprom",
-            default=int(_require(spec, "default", int, source, what)),
-            min=spec.get("min"), max=spec.get("max"), sign=sign,
-            choices=tuple(choices) if choices is not None else None, limit=spec.get("limit"),
-        )
-        if reg.writable and not reg.in_range(reg.default):
-            raise SimConfigError(f"{what}: default {reg.default} is outside its own range", source, line)
-        registers[name] = reg
-    for reg in registers.values():
-        if reg.limit is not None and reg.limit not in registers:
-            raise SimConfigError(f"register {reg.name}: limit names unknown register {reg.limit!r}", source,
-                                 regs_in.line_of(reg.name))
-    needed = ("model_number", "id", "baud_rate", "return_delay_time", "status_return_level", "torque_enable",
-              "goal_position", "present_position", "min_position_limit", "max_position_limit",
-              "present_temperature", "temperature_limit")
-    for name in needed:
-        if name not in registers:
-            raise SimConfigError(f"control table lacks the `{name}` register the emulator needs", source,
-                                 regs_in.line)
+    registers = _parse_registers(_require(data, "registers", dict, source, "control table"), size, source)
     baud = {int(k): int(v) for k, v in _require(data, "baud_rates", dict, source, "control table").items()}
     modes = {str(k): int(v) for k, v in _require(data, "operating_modes", dict, source, "control table").items()}
     physics = {str(k): float(v) for k, v in _require(data, "physics", dict, source, "control table").items()}
-    for key in ("ticks_per_rev", "max_rpm", "stall_torque_nm", "stall_current_ma", "nominal_voltage_v",
-                "velocity_unit_rpm", "acceleration_unit_rpm2", "current_unit_ma", "voltage_unit_v",
-                "ambient_c", "thermal_rise_at_stall_c", "thermal_time_constant_s", "position_center"):
+    for key in PHYSICS_KEYS:
         if key not in physics:
             raise SimConfigError(f"physics: missing `{key}`", source, line_of(data, "physics"))
     return ControlTable(
@@ -263,6 +222,62 @@ def parse_table(data: Any, source: str) -> ControlTable:
         firmware_version=int(data.get("firmware_version", 0)), byteorder=cast(ByteOrder, byteorder), size=size,
         registers=registers, baud_rates=baud, operating_modes=modes, physics=physics, source=source,
     )
+
+
+def _parse_registers(regs_in: Any, size: int, source: str) -> dict[str, Register]:
+    """Every register of the `registers` mapping, none overlapping another, each `limit` naming a
+    register, and all those the emulator needs present."""
+    registers: dict[str, Register] = {}
+    occupied: dict[int, str] = {}
+    for name, spec in regs_in.items():
+        registers[name] = _parse_register(name, spec, regs_in.line_of(name), size, occupied, source)
+    for reg in registers.values():
+        if reg.limit is not None and reg.limit not in registers:
+            raise SimConfigError(f"register {reg.name}: limit names unknown register {reg.limit!r}", source,
+                                 regs_in.line_of(reg.name))
+    for name in NEEDED_REGISTERS:
+        if name not in registers:
+            raise SimConfigError(f"control table lacks the `{name}` register the emulator needs", source,
+                                 regs_in.line)
+    return registers
+
+
+def _parse_register(name: str, spec: Any, line: int | None, size: int, occupied: dict[int, str],
+                    source: str) -> Register:
+    """One register's entry; marks its bytes in `occupied` (address -> register name)."""
+    what = f"register {name}"
+    if not isinstance(spec, dict):
+        raise SimConfigError(f"{what}: expected a mapping {{addr, size, access, area, default}}", source, line)
+    unknown = set(spec) - REGISTER_KEYS
+    if unknown:
+        raise SimConfigError(f"{what}: unknown key(s) {sorted(unknown)}", source, line)
+    addr = _require(spec, "addr", int, source, what)
+    rsize = _require(spec, "size", int, source, what)
+    if rsize not in (1, 2, 4) or addr < 0 or addr + rsize > size:
+        raise SimConfigError(f"{what}: addr {addr} size {rsize} does not fit a table of {size} bytes "
+                             "with size 1, 2 or 4", source, line)
+    access = _require(spec, "access", str, source, what)
+    area = _require(spec, "area", str, source, what)
+    if access not in ("R", "RW") or area not in ("eeprom", "ram"):
+        raise SimConfigError(f"{what}: access {access!r} / area {area!r}, expected R|RW and eeprom|ram",
+                             source, line)
+    sign = spec.get("sign", "twos" if spec.get("signed") else "none")
+    if sign not in SIGN_KINDS:
+        raise SimConfigError(f"{what}: sign {sign!r}, expected one of {SIGN_KINDS}", source, line)
+    for a in range(addr, addr + rsize):
+        if a in occupied:
+            raise SimConfigError(f"{what}: overlaps register {occupied[a]} at address {a}", source, line)
+        occupied[a] = name
+    choices = spec.get("choices")
+    reg = Register(
+        name=name, addr=addr, size=rsize, writable=access == "RW", eeprom=area == "eeprom",
+        default=int(_require(spec, "default", int, source, what)),
+        min=spec.get("min"), max=spec.get("max"), sign=sign,
+        choices=tuple(choices) if choices is not None else None, limit=spec.get("limit"),
+    )
+    if reg.writable and not reg.in_range(reg.default):
+        raise SimConfigError(f"{what}: default {reg.default} is outside its own range", source, line)
+    return reg
 
 
 def available_models() -> list[str]:
