@@ -112,29 +112,47 @@ def _number(kind: str, key: str, value: str) -> float:
 
 
 def parse_fault(text: str, seed: int, index: int) -> Fault:
+    """One `kind:key=value,...` of a --faults SPEC (the `index`-th), its random stream seeded by
+    the seed, its position and its text."""
     text = text.strip()
     kind, sep, rest = text.partition(":")
     kind = kind.strip()
     if kind not in KINDS:
         raise _bad(f"unknown fault {kind!r} in {text!r}, expected one of {', '.join(KINDS)}")
-    params: dict[str, str] = {}
-    if sep and rest.strip():
-        for item in rest.split(","):
-            key, eq, value = item.partition("=")
-            key = key.strip()
-            if not eq or not key or not value.strip():
-                raise _bad(f"{kind}: {item!r} is not key=value")
-            if key not in _KEYS[kind]:
-                raise _bad(f"{kind}: unknown key {key!r}, expected {', '.join(sorted(_KEYS[kind]))}")
-            if key in params:
-                raise _bad(f"{kind}: {key} given twice")
-            params[key] = value.strip()
+    params = _fault_params(kind, rest if sep else "")
     missing = _REQUIRED.get(kind, set()) - set(params)
     if kind == "snap" and not ({"id", "channel"} & set(params)):
         missing = {"id or channel"}
     if missing:
         raise _bad(f"{kind}: missing {', '.join(sorted(missing))} in {text!r}")
     f = Fault(kind=kind, text=text, rng=random.Random(f"{seed}:{index}:{text}"))
+    _set_window(f, params)
+    _set_counts(f, params)
+    _set_hand(f, params)
+    return f
+
+
+def _fault_params(kind: str, rest: str) -> dict[str, str]:
+    """`key=value,...` -> {key: value}, each key one the kind takes, none twice."""
+    params: dict[str, str] = {}
+    if not rest.strip():
+        return params
+    for item in rest.split(","):
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key or not value.strip():
+            raise _bad(f"{kind}: {item!r} is not key=value")
+        if key not in _KEYS[kind]:
+            raise _bad(f"{kind}: unknown key {key!r}, expected {', '.join(sorted(_KEYS[kind]))}")
+        if key in params:
+            raise _bad(f"{kind}: {key} given twice")
+        params[key] = value.strip()
+    return params
+
+
+def _set_window(f: Fault, params: dict[str, str]) -> None:
+    """Which servos, how often and when: `id`, `rate`, `at`, `for`."""
+    kind = f.kind
     if "id" in params:
         f.ids = parse_ids(params["id"])
     if "rate" in params:
@@ -149,6 +167,11 @@ def parse_fault(text: str, seed: int, index: int) -> Fault:
         f.duration = _number(kind, "for", params["for"])
         if f.duration <= 0:
             raise _bad(f"{kind}: for={params['for']} must be > 0 s")
+
+
+def _set_counts(f: Fault, params: dict[str, str]) -> None:
+    """A reply fault's whole-number keys (`count`, `every`, `bytes`) and its delay `ms`."""
+    kind = f.kind
     for key in ("count", "every", "bytes"):
         if key in params:
             x = _number(kind, key, params[key])
@@ -159,19 +182,22 @@ def parse_fault(text: str, seed: int, index: int) -> Fault:
         f.ms = _number(kind, "ms", params["ms"])
         if f.ms < 0:
             raise _bad(f"{kind}: ms={params['ms']} must be >= 0")
-    if kind == "spasm":
+
+
+def _set_hand(f: Fault, params: dict[str, str]) -> None:
+    """A hand fault's target: a spasm's joint, range and gain; a snap's channel."""
+    if f.kind == "spasm":
         f.joint = params["joint"]
-        f.lo_deg = _number(kind, "from", params["from"])
-        f.hi_deg = _number(kind, "to", params["to"])
+        f.lo_deg = _number(f.kind, "from", params["from"])
+        f.hi_deg = _number(f.kind, "to", params["to"])
         if f.hi_deg <= f.lo_deg:
             raise _bad(f"spasm: to={params['to']} must be above from={params['from']}")
         if "gain" in params:
-            f.gain = _number(kind, "gain", params["gain"])
+            f.gain = _number(f.kind, "gain", params["gain"])
             if f.gain < 1:
                 raise _bad(f"spasm: gain={params['gain']} must be >= 1 (stiffness multiplier)")
-    if kind == "snap":
+    if f.kind == "snap":
         f.channel = params.get("channel")
-    return f
 
 
 class FaultSet:
