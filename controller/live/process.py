@@ -18,13 +18,17 @@ import sys
 import threading
 import time
 from collections.abc import Mapping
-from typing import Any
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 from controller.errors import BusFault
 from controller.live import checks
 from controller.live.rt import helper_priority, serving_priority
 from controller.live.state import HandState
 from controller.play.loop import LoopConfig, LoopResult
+
+if TYPE_CHECKING:
+    from controller.live.local import LocalHand
 
 CHILD_SWITCH_INTERVAL_S = 0.0002
 
@@ -161,6 +165,17 @@ class HandProcess:
         self._conn.close()
 
 
+@dataclass
+class _ChildLink:
+    """The child's end of the pipe, shared by its main thread (commands in) and its state sender."""
+
+    conn: Any
+    state_hz: float
+    lock: threading.Lock = field(default_factory=threading.Lock)     # one sender at a time
+    done: threading.Event = field(default_factory=threading.Event)   # the sender stops
+    handled: int = 0                                                 # commands taken, sent with each state
+
+
 def _child_main(conn: Any, options: dict[str, Any], state_hz: float) -> None:
     """The child: the hand, its loop, a state sender, and the pipe's commands on the main thread."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT):
@@ -175,38 +190,53 @@ def _child_main(conn: Any, options: dict[str, Any], state_hz: float) -> None:
         return
     if hand.config.rt:
         helper_priority(hand.config.rt_priority)    # this thread reads the pipe (see controller/live/rt.py)
-    lock = threading.Lock()
+    link = _ChildLink(conn, state_hz)
     rest = {ch: float(x) for ch, x in zip(hand.channels, hand.setup.safety.rest_pose, strict=True)}
     conn.send(("started", hand.info(), list(hand.channels), rest, float(hand.setup.safety.stop_ramp_s)))
-    done = threading.Event()
-    handled = [0]
-
-    def send_states() -> None:
-        if hand.config.rt:
-            helper_priority(hand.config.rt_priority)
-        period = 1.0 / state_hz
-        last = None
-        while not done.wait(period):
-            state = hand.last_state()
-            if state is not None and state is not last:
-                last = state
-                with lock:
-                    conn.send(("state", state, hand.playing, handled[0]))
-
-    sender = threading.Thread(target=send_states, name="handctl-state-out", daemon=True)
+    sender = threading.Thread(target=_send_states, args=(hand, link), name="handctl-state-out", daemon=True)
     sender.start()
-    reason = "stopped"
+    reason = _take_commands(hand, link)
+    with contextlib.suppress(BaseException):   # the result carries the fault
+        hand.close(reason)
+    time.sleep(1.5 / state_hz)   # let the sender pass on the final state
+    link.done.set()
+    sender.join()
+    try:
+        with link.lock:
+            conn.send(("state", hand.last_state(), False, link.handled))
+            conn.send(("result", hand.result))
+    except (OSError, ValueError):
+        pass
+
+
+def _send_states(hand: LocalHand, link: _ChildLink) -> None:
+    """The state sender's thread: each new state to the parent at the serving rate, until `done`."""
+    if hand.config.rt:
+        helper_priority(hand.config.rt_priority)
+    period = 1.0 / link.state_hz
+    last = None
+    while not link.done.wait(period):
+        state = hand.last_state()
+        if state is not None and state is not last:
+            last = state
+            with link.lock:
+                link.conn.send(("state", state, hand.playing, link.handled))
+
+
+def _take_commands(hand: LocalHand, link: _ChildLink) -> str:
+    """Carry out the parent's commands until it says close (its reason), the pipe ends ("hung_up")
+    or the loop ends on its own ("stopped": the fault shows in the state)."""
+    conn = link.conn
     try:
         while True:
             if not conn.poll(0.1):
                 if not hand._thread.is_alive():
-                    break      # the loop ended (a fault): the parent sees it in the state
+                    return "stopped"      # the loop ended (a fault): the parent sees it in the state
                 continue
             message = conn.recv()
             kind = message[0]
             if kind == "close":
-                reason = message[1]
-                break
+                return message[1]
             try:
                 if kind == "pose":
                     hand.set_pose(message[1], message[2])
@@ -218,17 +248,6 @@ def _child_main(conn: Any, options: dict[str, Any], state_hz: float) -> None:
                     hand.stop()
             except (BusFault, RuntimeError, ValueError):
                 pass    # a fault shows in the state; the parent checked the command already
-            handled[0] += 1
+            link.handled += 1
     except (EOFError, OSError):
-        reason = "hung_up"     # the parent is gone: end safely all the same
-    with contextlib.suppress(BaseException):   # the result carries the fault
-        hand.close(reason)
-    time.sleep(1.5 / state_hz)   # let the sender pass on the final state
-    done.set()
-    sender.join()
-    try:
-        with lock:
-            conn.send(("state", hand.last_state(), False, handled[0]))
-            conn.send(("result", hand.result))
-    except (OSError, ValueError):
-        pass
+        return "hung_up"     # the parent is gone: end safely all the same
