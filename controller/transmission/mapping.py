@@ -97,35 +97,14 @@ def parse_servos(raw: Mapping, source: str, hand: object = None) -> list[ServoSp
     cindex = {c: i for i, c in enumerate(channels)}
     lo_deg = list(getattr(hand, "theta_min_deg", [0.0] * len(channels)))
     hi_deg = list(getattr(hand, "theta_max_deg", [0.0] * len(channels)))
-    top = Fields(raw, source, "hand config")
-    if not top.has("servos"):
-        raise top.error("this hand config has no servos: section (which servo pulls which tendon), so it can be "
-                        "rendered and plotted but not played on a bus; see configs/hand.yaml")
-    section = top.mapping("servos", what="servos section")
-    section.reject_unknown(("defaults", "list"))
-    defaults = section.mapping("defaults", default=None, what="servos.defaults")
-    if defaults is not None:
-        defaults.reject_unknown(_DEFAULT_FIELDS)
-    entries = section.sequence("list")
-    if not entries:
-        raise section.error("servos.list is empty; expected one entry per tendon servo", "list")
+    defaults, entries = _servo_section(raw, source)
     specs: list[ServoSpec] = []
     seen_ids: dict[int, int] = {}
     seen_channels: dict[str, int] = {}
     for index, entry in enumerate(entries):
         item = Fields(entry, source, f"servos.list[{index}]")
         item.reject_unknown(_SERVO_FIELDS)
-
-        def pick(key: str, reader: str, fallback: object = None, item: Fields = item, **kw: object) -> object:
-            """The servo's own value, else the defaults', else ``fallback`` (None: required)."""
-            if item.has(key):
-                return getattr(item, reader)(key, **kw)
-            if defaults is not None and defaults.has(key):
-                return getattr(defaults, reader)(key, **kw)
-            if fallback is None:
-                raise item.error(f"servo has no {key!r} and servos.defaults does not give one")
-            return fallback
-
+        pick = _Pick(item, defaults)
         servo_id = item.integer("id", lo=0, hi=252)
         if servo_id in seen_ids:
             raise item.error(f"servo id {servo_id} is used twice (first on line {seen_ids[servo_id]})", "id")
@@ -140,52 +119,105 @@ def parse_servos(raw: Mapping, source: str, hand: object = None) -> list[ServoSp
         kind = Transmission(pick("transmission", "string", fallback="tendon",
                                  choices=tuple(t.value for t in Transmission)))
         rounding = Rounding(pick("rounding", "string", fallback="nearest", choices=tuple(r.value for r in Rounding)))
-        if kind is not Transmission.TENDON:
-            specs.append(_linear_spec(item, servo_id, channel, model, kind, rounding, cindex, lo_deg, hi_deg, pick))
-            for joint, _ in specs[-1].routing:
-                if joint != channel:
-                    if joint in seen_channels:
-                        raise item.error(f"servo {servo_id} drives {joint}, which already has a servo", "joints")
-                    seen_channels[joint] = item.line("joints") or 0
+        if kind is Transmission.TENDON:
+            specs.append(_tendon_spec(item, servo_id, channel, model, rounding, cindex, pick))
             continue
-        radius = float(pick("pulley_radius_mm", "number", lo=0.0, lo_open=True, hi=MAX_ARM_MM))  # type: ignore[arg-type]
-        direction = int(pick("direction", "integer", fallback=1))  # type: ignore[call-overload]
-        if direction not in (1, -1):
-            raise item.error(f"direction must be 1 or -1, got {direction}", "direction" if item.has("direction") else None)
-        tpr = int(pick("ticks_per_rev", "integer", fallback=DEFAULT_TICKS_PER_REV, lo=2))  # type: ignore[call-overload]
-        routing_fields = item.mapping("routing", what=f"routing of servo {servo_id}")
-        routing: list[tuple[str, float]] = []
-        for joint in routing_fields.data:
-            if joint not in cindex:
-                raise routing_fields.error(f"unknown joint {joint!r} in routing; expected a channel name like "
-                                           f"index.pip", joint)
-            if _finger(joint) != _finger(channel):
-                raise routing_fields.error(f"servo {servo_id} ({channel}) routes across {joint}, a joint of "
-                                           f"another finger; a tendon crosses joints of its own finger only", joint)
-            if _rank(joint) > _rank(channel):
-                raise routing_fields.error(f"servo {servo_id} ({channel}) crosses {joint}, distal to its own joint; "
-                                           f"a flexor crosses its joint and the joints proximal to it", joint)
-            if joint.endswith(".abd") and joint != channel:
-                arm = routing_fields.number(joint, lo=-MAX_ARM_MM, hi=MAX_ARM_MM)  # signed: which way
-                if arm == 0:
-                    raise routing_fields.error(f"moment arm at {joint} must not be 0 (leave the joint out)", joint)
-            else:
-                arm = routing_fields.number(joint, lo=0.0, lo_open=True, hi=MAX_ARM_MM)
-            routing.append((joint, arm))
-        if channel not in dict(routing):
-            raise routing_fields.error(f"servo {servo_id} routing must include its own joint {channel} "
-                                       f"with a moment arm > 0")
-        routing.sort(key=lambda pair: cindex[pair[0]])
-        specs.append(ServoSpec(servo_id, channel, model, tuple(routing), radius, direction, tpr, kind,
-                               False, rounding))
-    actuated = set(seen_channels)
+        specs.append(_linear_spec(item, servo_id, channel, model, kind, rounding, cindex, lo_deg, hi_deg, pick))
+        for joint, _ in specs[-1].routing:
+            if joint != channel:
+                if joint in seen_channels:
+                    raise item.error(f"servo {servo_id} drives {joint}, which already has a servo", "joints")
+                seen_channels[joint] = item.line("joints") or 0
+    _check_crossed_actuated(specs, entries, set(seen_channels), source)
+    return specs
+
+
+def _servo_section(raw: Mapping, source: str) -> tuple[Fields | None, list]:
+    """The ``servos:`` section's ``defaults`` (None if absent) and non-empty ``list``, checked."""
+    top = Fields(raw, source, "hand config")
+    if not top.has("servos"):
+        raise top.error("this hand config has no servos: section (which servo pulls which tendon), so it can be "
+                        "rendered and plotted but not played on a bus; see configs/hand.yaml")
+    section = top.mapping("servos", what="servos section")
+    section.reject_unknown(("defaults", "list"))
+    defaults = section.mapping("defaults", default=None, what="servos.defaults")
+    if defaults is not None:
+        defaults.reject_unknown(_DEFAULT_FIELDS)
+    entries = section.sequence("list")
+    if not entries:
+        raise section.error("servos.list is empty; expected one entry per tendon servo", "list")
+    return defaults, entries
+
+
+@dataclass(frozen=True)
+class _Pick:
+    """One servo entry's field reader that falls back on ``servos.defaults``."""
+
+    item: Fields
+    defaults: Fields | None
+
+    def __call__(self, key: str, reader: str, fallback: object = None, **kw: object) -> object:
+        """The servo's own value, else the defaults', else ``fallback`` (None: required)."""
+        if self.item.has(key):
+            return getattr(self.item, reader)(key, **kw)
+        if self.defaults is not None and self.defaults.has(key):
+            return getattr(self.defaults, reader)(key, **kw)
+        if fallback is None:
+            raise self.item.error(f"servo has no {key!r} and servos.defaults does not give one")
+        return fallback
+
+
+def _tendon_spec(item: Fields, servo_id: int, channel: str, model: str, rounding: Rounding,
+                 cindex: Mapping[str, int], pick: _Pick) -> ServoSpec:
+    """A tendon servo entry: its pulley, direction, ticks per revolution and routing."""
+    radius = float(pick("pulley_radius_mm", "number", lo=0.0, lo_open=True, hi=MAX_ARM_MM))  # type: ignore[arg-type]
+    direction = int(pick("direction", "integer", fallback=1))  # type: ignore[call-overload]
+    if direction not in (1, -1):
+        raise item.error(f"direction must be 1 or -1, got {direction}", "direction" if item.has("direction") else None)
+    tpr = int(pick("ticks_per_rev", "integer", fallback=DEFAULT_TICKS_PER_REV, lo=2))  # type: ignore[call-overload]
+    routing = _parse_routing(item, servo_id, channel, cindex)
+    return ServoSpec(servo_id, channel, model, routing, radius, direction, tpr, Transmission.TENDON,
+                     False, rounding)
+
+
+def _parse_routing(item: Fields, servo_id: int, channel: str,
+                   cindex: Mapping[str, int]) -> tuple[tuple[str, float], ...]:
+    """A tendon servo's ``routing:`` (joint → moment arm), checked against its finger, sorted proximal first."""
+    routing_fields = item.mapping("routing", what=f"routing of servo {servo_id}")
+    routing: list[tuple[str, float]] = []
+    for joint in routing_fields.data:
+        if joint not in cindex:
+            raise routing_fields.error(f"unknown joint {joint!r} in routing; expected a channel name like "
+                                       f"index.pip", joint)
+        if _finger(joint) != _finger(channel):
+            raise routing_fields.error(f"servo {servo_id} ({channel}) routes across {joint}, a joint of "
+                                       f"another finger; a tendon crosses joints of its own finger only", joint)
+        if _rank(joint) > _rank(channel):
+            raise routing_fields.error(f"servo {servo_id} ({channel}) crosses {joint}, distal to its own joint; "
+                                       f"a flexor crosses its joint and the joints proximal to it", joint)
+        if joint.endswith(".abd") and joint != channel:
+            arm = routing_fields.number(joint, lo=-MAX_ARM_MM, hi=MAX_ARM_MM)  # signed: which way
+            if arm == 0:
+                raise routing_fields.error(f"moment arm at {joint} must not be 0 (leave the joint out)", joint)
+        else:
+            arm = routing_fields.number(joint, lo=0.0, lo_open=True, hi=MAX_ARM_MM)
+        routing.append((joint, arm))
+    if channel not in dict(routing):
+        raise routing_fields.error(f"servo {servo_id} routing must include its own joint {channel} "
+                                   f"with a moment arm > 0")
+    routing.sort(key=lambda pair: cindex[pair[0]])
+    return tuple(routing)
+
+
+def _check_crossed_actuated(specs: Sequence[ServoSpec], entries: Sequence[object], actuated: set[str],
+                            source: str) -> None:
+    """Every joint a tendon crosses must have a servo of its own, or feedback cannot estimate it."""
     for spec, entry in zip(specs, entries, strict=False):
         for joint, _ in spec.routing:
             if joint not in actuated:
                 raise UserError(f"servo {spec.id} crosses {joint}, which has no servo of its own, so its angle "
                                 f"cannot be estimated from feedback; add a servo for {joint} or drop it from the "
                                 f"routing", source, getattr(entry, "line", None))
-    return specs
 
 
 def _linear_spec(item: Fields, servo_id: int, channel: str, model: str, kind: Transmission, rounding: Rounding,
