@@ -277,49 +277,11 @@ def load_table_file(path: str | os.PathLike[str]) -> tuple[ControlTable, list[Se
     # property of the model's firmware, not of the series: docs/scs0009-byte-order.md).
     order = f.string("byte_order", choices=("little", "big"))
     big_endian = order == "big"
-
-    registers: dict[Reg, Register] = {}
-    regs = f.mapping("registers")
-    for key, data in regs.data.items():
-        reg = _enum_value(Reg, key, regs, "register")
-        registers[reg] = _load_register(reg, data, source, big_endian)
-    for a in registers.values():
-        for b in registers.values():
-            if a is not b and a.address < b.end and b.address < a.end:
-                raise regs.error(f"registers {a.reg.value} and {b.reg.value} overlap", a.reg.value)
-
-    baud_rates: dict[int, int] = {}
-    for code, rate in _int_keyed(f, "baud_rates", "baud_rates").items():
-        if isinstance(rate, bool) or not isinstance(rate, int) or rate <= 0:
-            raise f.error(f"baud rate for code {code} must be a positive integer, got {rate!r}", "baud_rates")
-        baud_rates[code] = rate
-
-    modes_f = f.mapping("operating_modes")
-    modes: dict[OperatingMode, int | None] = {}
-    for key, value in modes_f.data.items():
-        mode = _enum_value(OperatingMode, key, modes_f, "operating mode")
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
-            raise modes_f.error(f"operating mode {key} must be an integer register value or null", key)
-        modes[mode] = value
-    if any(v is not None for v in modes.values()) and Reg.OPERATING_MODE not in registers:
-        raise modes_f.error("operating mode values given but there is no operating_mode register")
-
-    error_bits: dict[int, str] = {}
-    for bit, name in _int_keyed(f, "error_bits", "error_bits").items():
-        if not 0 <= bit <= 7 or not isinstance(name, str):
-            raise f.error(f"error bit {bit} must be 0..7 with a name", "error_bits")
-        error_bits[bit] = name
-
-    u = f.mapping("units")
-    u.reject_unknown(("return_delay_us", "velocity_rpm", "velocity_ticks_per_s", "voltage_v", "load_fraction"))
-    units = Units(
-        return_delay_us=u.number("return_delay_us", 2.0, lo=0),
-        velocity_rpm=u.number("velocity_rpm", None, lo=0, lo_open=True),
-        velocity_ticks_per_s=u.number("velocity_ticks_per_s", None, lo=0, lo_open=True),
-        voltage_v=u.number("voltage_v", 0.1, lo=0, lo_open=True),
-        load_fraction=u.number("load_fraction", None, lo=0, lo_open=True),
-    )
-
+    registers = _load_registers(f, source, big_endian)
+    baud_rates = _load_baud_rates(f)
+    modes = _load_operating_modes(f, registers)
+    error_bits = _load_error_bits(f)
+    units = _load_units(f)
     table = ControlTable(
         series=f.string("series"),
         protocol=f.string("protocol", choices=("dynamixel", "feetech")),
@@ -331,34 +293,97 @@ def load_table_file(path: str | os.PathLike[str]) -> tuple[ControlTable, list[Se
         units=units,
         source=source,
     )
-
-    models: list[ServoModel] = []
     models_f = f.mapping("models")
-    for name, data in models_f.data.items():
-        m = Fields(data, source, f"model {name}")
-        m.reject_unknown(_MODEL_FIELDS)
-        rng = m.sequence("position_range")
-        if len(rng) != 2 or not all(isinstance(x, int) and not isinstance(x, bool) for x in rng) or rng[0] >= rng[1]:
-            raise m.error("position_range must be [min, max] integers with min < max", "position_range")
-        codes = tuple(m.sequence("baud_codes", []))
-        for code in codes:
-            if code not in baud_rates:
-                raise m.error(f"baud code {code!r} is not in baud_rates", "baud_codes")
-        model_big = m.string("byte_order", order, choices=("little", "big")) == "big"
-        info = ModelInfo(
-            name=str(name),
-            model_number=m.integer("model_number", lo=0, hi=0xFFFF),
-            ticks_per_rev=m.number("ticks_per_rev", lo=1),
-            position_range=(rng[0], rng[1]),
-            current_unit_ma=m.number("current_unit_ma", None, lo=0, lo_open=True),
-            stall_current_ma=m.number("stall_current_ma", None, lo=0, lo_open=True),
-            stall_torque_nm=m.number("stall_torque_nm", None, lo=0, lo_open=True),
-            max_rpm=m.number("max_rpm", None, lo=0, lo_open=True),
-            baud_codes=codes,
-        )
-        own = table if model_big == big_endian else _with_byte_order(table, model_big)
-        models.append(ServoModel(info=info, table=_model_table(own, m, source, model_big)))
+    models = [_load_model(str(name), data, source, table, order) for name, data in models_f.data.items()]
     return table, models
+
+
+def _load_registers(f: Fields, source: str, big_endian: bool) -> dict[Reg, Register]:
+    """The file's ``registers:``, none overlapping another."""
+    registers: dict[Reg, Register] = {}
+    regs = f.mapping("registers")
+    for key, data in regs.data.items():
+        reg = _enum_value(Reg, key, regs, "register")
+        registers[reg] = _load_register(reg, data, source, big_endian)
+    for a in registers.values():
+        for b in registers.values():
+            if a is not b and a.address < b.end and b.address < a.end:
+                raise regs.error(f"registers {a.reg.value} and {b.reg.value} overlap", a.reg.value)
+    return registers
+
+
+def _load_baud_rates(f: Fields) -> dict[int, int]:
+    """``baud_rates:``: register code → bits per second."""
+    baud_rates: dict[int, int] = {}
+    for code, rate in _int_keyed(f, "baud_rates", "baud_rates").items():
+        if isinstance(rate, bool) or not isinstance(rate, int) or rate <= 0:
+            raise f.error(f"baud rate for code {code} must be a positive integer, got {rate!r}", "baud_rates")
+        baud_rates[code] = rate
+    return baud_rates
+
+
+def _load_operating_modes(f: Fields, registers: dict[Reg, Register]) -> dict[OperatingMode, int | None]:
+    """``operating_modes:``: mode → its register value (None: the model has the mode but no register for it)."""
+    modes_f = f.mapping("operating_modes")
+    modes: dict[OperatingMode, int | None] = {}
+    for key, value in modes_f.data.items():
+        mode = _enum_value(OperatingMode, key, modes_f, "operating mode")
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+            raise modes_f.error(f"operating mode {key} must be an integer register value or null", key)
+        modes[mode] = value
+    if any(v is not None for v in modes.values()) and Reg.OPERATING_MODE not in registers:
+        raise modes_f.error("operating mode values given but there is no operating_mode register")
+    return modes
+
+
+def _load_error_bits(f: Fields) -> dict[int, str]:
+    """``error_bits:``: bit 0..7 → its name."""
+    error_bits: dict[int, str] = {}
+    for bit, name in _int_keyed(f, "error_bits", "error_bits").items():
+        if not 0 <= bit <= 7 or not isinstance(name, str):
+            raise f.error(f"error bit {bit} must be 0..7 with a name", "error_bits")
+        error_bits[bit] = name
+    return error_bits
+
+
+def _load_units(f: Fields) -> Units:
+    """``units:``: what one register unit is worth (defaults where the file gives none)."""
+    u = f.mapping("units")
+    u.reject_unknown(("return_delay_us", "velocity_rpm", "velocity_ticks_per_s", "voltage_v", "load_fraction"))
+    return Units(
+        return_delay_us=u.number("return_delay_us", 2.0, lo=0),
+        velocity_rpm=u.number("velocity_rpm", None, lo=0, lo_open=True),
+        velocity_ticks_per_s=u.number("velocity_ticks_per_s", None, lo=0, lo_open=True),
+        voltage_v=u.number("voltage_v", 0.1, lo=0, lo_open=True),
+        load_fraction=u.number("load_fraction", None, lo=0, lo_open=True),
+    )
+
+
+def _load_model(name: str, data: object, source: str, table: ControlTable, order: str) -> ServoModel:
+    """One entry of ``models:``, with its own variant of the series' table (``_model_table``)."""
+    m = Fields(data, source, f"model {name}")
+    m.reject_unknown(_MODEL_FIELDS)
+    rng = m.sequence("position_range")
+    if len(rng) != 2 or not all(isinstance(x, int) and not isinstance(x, bool) for x in rng) or rng[0] >= rng[1]:
+        raise m.error("position_range must be [min, max] integers with min < max", "position_range")
+    codes = tuple(m.sequence("baud_codes", []))
+    for code in codes:
+        if code not in table.baud_rates:
+            raise m.error(f"baud code {code!r} is not in baud_rates", "baud_codes")
+    model_big = m.string("byte_order", order, choices=("little", "big")) == "big"
+    info = ModelInfo(
+        name=name,
+        model_number=m.integer("model_number", lo=0, hi=0xFFFF),
+        ticks_per_rev=m.number("ticks_per_rev", lo=1),
+        position_range=(rng[0], rng[1]),
+        current_unit_ma=m.number("current_unit_ma", None, lo=0, lo_open=True),
+        stall_current_ma=m.number("stall_current_ma", None, lo=0, lo_open=True),
+        stall_torque_nm=m.number("stall_torque_nm", None, lo=0, lo_open=True),
+        max_rpm=m.number("max_rpm", None, lo=0, lo_open=True),
+        baud_codes=codes,
+    )
+    own = table if model_big == table.big_endian else _with_byte_order(table, model_big)
+    return ServoModel(info=info, table=_model_table(own, m, source, model_big))
 
 
 def _model_table(table: ControlTable, m: Fields, source: str, big_endian: bool) -> ControlTable:
