@@ -58,6 +58,28 @@ def _mark_alarm(values: dict[str, object], bits: int, names: Callable[[int], tup
         values["errors"] = names(bits)
 
 
+def _block_layout(regs: list[Register], big_endian: bool) -> tuple[str, dict[Reg, int], list[tuple[int, int]]]:
+    """The block's ``struct`` format (gaps skipped, two's complement words signed), each register's
+    word index, and the (word index, sign bit) of its sign-magnitude words."""
+    fmt = ">" if big_endian else "<"
+    pos = regs[0].address
+    slot: dict[Reg, int] = {}
+    signmag: list[tuple[int, int]] = []
+    for i, r in enumerate(regs):
+        if r.address > pos:
+            fmt += f"{r.address - pos}x"
+        if r.codec.encoding is Encoding.TWOS_COMPLEMENT:
+            fmt += _CODES_SIGNED[r.size]
+        else:
+            fmt += _CODES_UNSIGNED[r.size]
+            if r.codec.encoding is Encoding.SIGN_MAGNITUDE:
+                assert r.codec.sign_bit is not None
+                signmag.append((i, r.codec.sign_bit))
+        slot[r.reg] = i
+        pos = r.end
+    return fmt, slot, signmag
+
+
 class StateDecoder:
     """Turns one servo's raw block (bytes from a sync read) into a ``ServoState``."""
 
@@ -67,22 +89,7 @@ class StateDecoder:
         self.registers = tuple(r.reg for r in regs)
         self.start = regs[0].address
         self.length = regs[-1].end - self.start
-        fmt = ">" if model.table.big_endian else "<"
-        pos = self.start
-        slot: dict[Reg, int] = {}
-        signmag: list[tuple[int, int]] = []
-        for i, r in enumerate(regs):
-            if r.address > pos:
-                fmt += f"{r.address - pos}x"
-            if r.codec.encoding is Encoding.TWOS_COMPLEMENT:
-                fmt += _CODES_SIGNED[r.size]
-            else:
-                fmt += _CODES_UNSIGNED[r.size]
-                if r.codec.encoding is Encoding.SIGN_MAGNITUDE:
-                    assert r.codec.sign_bit is not None
-                    signmag.append((i, r.codec.sign_bit))
-            slot[r.reg] = i
-            pos = r.end
+        fmt, slot, signmag = _block_layout(regs, model.table.big_endian)
         self._struct = struct.Struct(fmt)
         self._unpack = self._struct.unpack
         self._unpack_from = self._struct.unpack_from
@@ -90,8 +97,17 @@ class StateDecoder:
         self._mask = {i: (1 << (bit + 1)) - 1 for i, bit in signmag}
         # (index, mask of sign + magnitude bits, sign bit value, magnitude mask) per sign-magnitude word
         self._signmag_fix = tuple((i, (1 << (bit + 1)) - 1, 1 << bit, (1 << bit) - 1) for i, bit in signmag)
+        self._locate_fields(model, slot, set(fields))
+        self._plan_collector()
+        # Every ServoState field, None where this block does not carry it; decode fills in the rest.
+        self._template: dict[str, object] = {
+            "id": 0, "position": 0, "velocity": None, "load": None, "current_ma": None, "voltage_v": None,
+            "temperature_c": None, "moving": None, "error_bits": 0, "errors": (),
+        }
+        assert list(self._template) == [f.name for f in dataclasses.fields(ServoState)]
 
-        wanted = set(fields)
+    def _locate_fields(self, model: ServoModel, slot: dict[Reg, int], wanted: set[StateField]) -> None:
+        """Each field's word index in the block (None: not carried) and its unit scale."""
         units = model.table.units
         info = model.info
         self._i_pos = slot[Reg.PRESENT_POSITION]
@@ -112,8 +128,10 @@ class StateDecoder:
         self._i_temp = slot.get(Reg.PRESENT_TEMPERATURE)
         self._i_moving = slot.get(Reg.MOVING)
         self._error_names = model.table.error_names
-        # collector's plan: the words read as word × scale, and whether a block is the position
-        # alone (then its sign-magnitude fix, if any, is done in place, without a list copy)
+
+    def _plan_collector(self) -> None:
+        """collector's plan: the words read as word × scale, and whether a block is the position
+        alone (then its sign-magnitude fix, if any, is done in place, without a list copy)."""
         scaled: list[tuple[str, int, float]] = []
         if self._i_vel is not None:
             scaled.append(("velocity", self._i_vel, self._vel_scale))
@@ -128,12 +146,6 @@ class StateDecoder:
         self._position_only = not (
             any(f[0] != self._i_pos for f in self._signmag_fix) or scaled or self._load_from_current
             or self._i_temp is not None or self._i_moving is not None)
-        # Every ServoState field, None where this block does not carry it; decode fills in the rest.
-        self._template: dict[str, object] = {
-            "id": 0, "position": 0, "velocity": None, "load": None, "current_ma": None, "voltage_v": None,
-            "temperature_c": None, "moving": None, "error_bits": 0, "errors": (),
-        }
-        assert list(self._template) == [f.name for f in dataclasses.fields(ServoState)]
 
     def words(self, data: bytes | bytearray | list[int]) -> list[int]:
         """The block's register values in address order, sign-decoded."""
@@ -166,27 +178,39 @@ class StateDecoder:
         and ``(id, buffer, offset, status)`` goes to ``alarmed``, for the caller to decode once the
         read is over with the alarm bits, which may take a bus transaction of their own (Dynamixel
         reads Hardware Error Status) that must not start while replies are still coming in."""
+        if self._position_only:      # what a fast feedback loop asks for
+            return self._position_collector(out, alarmed)
+        return self._full_collector(out, alarmed)
+
+    def _position_collector(self, out: dict[int, ServoState | None], alarmed: list[tuple[int, bytes, int, int]],
+                            ) -> BlockSink:
+        """``collector`` for a block that is the position alone: no list copy, the sign fixed in place."""
         unpack_from, template, new = self._unpack_from, self._template, servo_state_from
         i_pos = self._i_pos
-        if self._position_only:      # what a fast feedback loop asks for
-            signed = self._pos_fix is not None
-            _, pos_mask, pos_sign, pos_magnitude = self._pos_fix or (0, 0, 0, 0)
+        signed = self._pos_fix is not None
+        _, pos_mask, pos_sign, pos_magnitude = self._pos_fix or (0, 0, 0, 0)
 
-            def put(sid: int, buffer: bytes, offset: int, status: int) -> None:
-                if status:
-                    out[sid] = None
-                    alarmed.append((sid, buffer, offset, status))
-                    return
-                v = template.copy()
-                v["id"] = sid
-                position = unpack_from(buffer, offset)[i_pos]
-                if signed:
-                    position &= pos_mask
-                    if position & pos_sign:
-                        position = -(position & pos_magnitude)
-                v["position"] = position
-                out[sid] = new(v)
-            return put
+        def put(sid: int, buffer: bytes, offset: int, status: int) -> None:
+            if status:
+                out[sid] = None
+                alarmed.append((sid, buffer, offset, status))
+                return
+            v = template.copy()
+            v["id"] = sid
+            position = unpack_from(buffer, offset)[i_pos]
+            if signed:
+                position &= pos_mask
+                if position & pos_sign:
+                    position = -(position & pos_magnitude)
+            v["position"] = position
+            out[sid] = new(v)
+        return put
+
+    def _full_collector(self, out: dict[int, ServoState | None], alarmed: list[tuple[int, bytes, int, int]],
+                        ) -> BlockSink:
+        """``collector`` for a block of several fields: every word as ``_build`` reads it."""
+        unpack_from, template, new = self._unpack_from, self._template, servo_state_from
+        i_pos = self._i_pos
         fixes, scaled = self._signmag_fix, self._scaled
         i_cur = self._i_cur if self._load_from_current else None
         cur_scale, stall_ma = self._cur_scale, self._stall_ma
