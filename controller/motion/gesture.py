@@ -173,68 +173,98 @@ def parse_gesture(data: Any, source: str, hand: HandModel, ignore_missing: bool 
     final, final_line = _read_final(top)
 
     channels = hand_channels(hand)
-    index = {c: i for i, c in enumerate(channels)}
     u0 = [float(x) for x in np.asarray(hand.u0, dtype=float).reshape(-1)]
     if len(u0) != len(channels):
         raise UserError(f"hand has {len(u0)} open-hand values, expected {len(channels)}", source)
-    passive = _passive_channels(hand)
-    skipped: list[str] = []
-    skipped_end = 0.0
-    ignore_missing = ignore_missing or _IGNORE_MISSING.get()
-
-    tracks: dict[str, curves.Track] = {}
-    channel_lines: dict[str, int] = {}
+    reader = _ChannelReader(source, hand, {c: i for i, c in enumerate(channels)}, u0, _passive_channels(hand),
+                            ignore_missing or _IGNORE_MISSING.get(), warnings)
     if top.has("channels"):
-        chans = top.mapping("channels", what="channels")
+        reader.read(top.mapping("channels", what="channels"))
+    raw_duration = _raw_duration(top, reader)
+    if repeat > 1 or loop:
+        _warn_repeat_jumps(reader, warnings)
+    tracks = reader.tracks
+    return Gesture(
+        name=name, description=description, source=source, duration=raw_duration / speed, speed=speed,
+        repeat=repeat, loop=loop, final=final, final_line=final_line, given=frozenset(tracks),
+        tracks=tracks, channel_lines=reader.lines, base_u=tuple(u0), warnings=warnings,
+        channels=channels, skipped=tuple(reader.skipped),
+    )
+
+
+@dataclass
+class _ChannelReader:
+    """Reads a gesture's ``channels:`` for one hand: the tracks it plays, and the channels it skips."""
+
+    source: str
+    hand: HandModel
+    index: dict[str, int]              # the hand's channels → position
+    u0: list[float]                    # where each channel's first segment starts by default
+    passive: dict[str, str]            # passive channel → its rule (``_passive_channels``)
+    ignore_missing: bool
+    warnings: list[str]
+    tracks: dict[str, curves.Track] = field(default_factory=dict)
+    lines: dict[str, int] = field(default_factory=dict)
+    skipped: list[str] = field(default_factory=list)
+    skipped_end: float = 0.0           # the longest skipped track: its length still counts
+
+    def read(self, chans: Fields) -> None:
+        """Every channel of the section, in the file's order."""
         for key, value in chans.data.items():
             line = chans.line(key)
-            channel = _check_channel_name(key, source, line)
-            if channel in passive or channel not in index:
-                hand_name = f"the hand {hand.name}" if getattr(hand, "name", None) else "this hand"
-                if channel in passive:
-                    warnings.append(f"{source}:{line or 0}: {channel} is a passive joint on this hand "
-                                    f"({passive[channel]}); its track is ignored")
-                elif not ignore_missing:
-                    raise UserError(f"channel {channel}: {hand_name} has no such joint; "
-                                    f"--ignore-missing plays the gesture without it", source, line)
-                else:
-                    warnings.append(f"{source}:{line or 0}: {channel} skipped: {hand_name} has no such joint")
-                skipped.append(channel)
-                if isinstance(value, list) and value:     # still checked, and its length still counts
-                    skipped_end = max(skipped_end, _read_track(channel, value, source, 0.5, []).end)
+            channel = _check_channel_name(key, self.source, line)
+            if channel in self.passive or channel not in self.index:
+                self._skip(channel, value, line)
                 continue
             if not isinstance(value, list):
                 raise UserError(f"channel {channel} must be a list of segments (- {{shape: ..., duration: ...}})",
-                                source, line)
+                                self.source, line)
             if not value:
-                raise UserError(f"channel {channel} has no segments", source, line)
-            tracks[channel] = _read_track(channel, value, source, u0[index[channel]], warnings)
-            channel_lines[channel] = line or 0
+                raise UserError(f"channel {channel} has no segments", self.source, line)
+            self.tracks[channel] = _read_track(channel, value, self.source, self.u0[self.index[channel]],
+                                               self.warnings)
+            self.lines[channel] = line or 0
 
-    longest = max([t.end for t in tracks.values()] + [skipped_end])
+    def _skip(self, channel: str, value: object, line: int | None) -> None:
+        """A channel the hand does not play: a passive joint's (warned), or missing (an error unless
+        ``ignore_missing``); its track is still checked."""
+        hand_name = f"the hand {self.hand.name}" if getattr(self.hand, "name", None) else "this hand"
+        if channel in self.passive:
+            self.warnings.append(f"{self.source}:{line or 0}: {channel} is a passive joint on this hand "
+                                 f"({self.passive[channel]}); its track is ignored")
+        elif not self.ignore_missing:
+            raise UserError(f"channel {channel}: {hand_name} has no such joint; "
+                            f"--ignore-missing plays the gesture without it", self.source, line)
+        else:
+            self.warnings.append(f"{self.source}:{line or 0}: {channel} skipped: {hand_name} has no such joint")
+        self.skipped.append(channel)
+        if isinstance(value, list) and value:     # still checked, and its length still counts
+            self.skipped_end = max(self.skipped_end, _read_track(channel, value, self.source, 0.5, []).end)
+
+
+def _raw_duration(top: Fields, reader: _ChannelReader) -> float:
+    """One pass's length before ``speed``: the file's ``duration:`` (no shorter than a track), else the
+    longest track."""
+    tracks = reader.tracks
+    longest = max([t.end for t in tracks.values()] + [reader.skipped_end])
     if top.has("duration"):
         raw_duration = top.number("duration", lo=0.0, lo_open=True, hi=MAX_SEGMENT_S * 100)
         for channel, track in tracks.items():
             if track.end > raw_duration * (1 + 1e-12) + TIME_TOLERANCE:
                 raise top.error(f"duration {raw_duration:g} s is shorter than channel {channel} "
                                 f"({track.end:g} s); lengthen it or drop it to use the longest channel", "duration")
-    elif tracks or skipped_end > 0.0:
-        raw_duration = longest
-    else:
-        raise top.error("a gesture needs channels: (or at least a duration: to hold the open hand)")
+        return raw_duration
+    if tracks or reader.skipped_end > 0.0:
+        return longest
+    raise top.error("a gesture needs channels: (or at least a duration: to hold the open hand)")
 
-    if repeat > 1 or loop:
-        for channel, track in tracks.items():
-            if abs(track.end_value - track.start_value) > JUMP_TOLERANCE:
-                warnings.append(f"{source}:{channel_lines[channel]}: {channel} ends at {track.end_value:.4g} but "
-                                f"starts at {track.start_value:.4g}; each repeat jumps back")
 
-    return Gesture(
-        name=name, description=description, source=source, duration=raw_duration / speed, speed=speed,
-        repeat=repeat, loop=loop, final=final, final_line=final_line, given=frozenset(tracks),
-        tracks=tracks, channel_lines=channel_lines, base_u=tuple(u0), warnings=warnings,
-        channels=channels, skipped=tuple(skipped),
-    )
+def _warn_repeat_jumps(reader: _ChannelReader, warnings: list[str]) -> None:
+    """A repeated gesture whose track ends away from where it starts jumps back each pass: say so."""
+    for channel, track in reader.tracks.items():
+        if abs(track.end_value - track.start_value) > JUMP_TOLERANCE:
+            warnings.append(f"{reader.source}:{reader.lines[channel]}: {channel} ends at {track.end_value:.4g} but "
+                            f"starts at {track.start_value:.4g}; each repeat jumps back")
 
 
 def _passive_channels(hand: HandModel) -> dict[str, str]:
