@@ -355,40 +355,9 @@ def build_sequence(steps: Sequence[Step], hand: HandModel, *, source: str = "<se
         timeline = _Timeline(hand, source)
         open_theta = open_posture(hand)
         warnings: list[str] = []
-        if start == OPEN:
-            current = open_theta
-            start_final = {f: "E" for f in FINGERS}
-        else:
-            motion, pose, _ = resolver.load(start, start_line)
-            current = list(pose.theta_deg_tick(motion.sample(motion.duration))[0])
-            start_final = dict(getattr(motion, "final", None) or {})
+        current, start_final = _start_posture(resolver, start, start_line, open_theta)
         start_theta = list(current)
-        final: dict[str, str] = {}
-        for step in steps:
-            motion, pose, _path = resolver.load(step.ref, step.line)
-            for w in getattr(motion, "warnings", []):
-                if w not in warnings:
-                    warnings.append(w)
-            label = step.ref
-            if step.play == "spectrum":
-                if getattr(motion, "loop", False):
-                    raise UserError(f"{step.ref} loops forever (loop: true), so it cannot be played as a step",
-                                    _file(source), step.line)
-                first = list(pose.theta_deg_tick(motion.sample(0.0))[0])
-                timeline.move(label, current, first, step.transition, step.line)
-                at, many = _gesture_path(motion, pose, step.speed)
-                length = float(motion.duration) / step.speed
-                passes = max(1, int(getattr(motion, "repeat", 1)))
-                for k in range(passes):
-                    timeline.add("gesture", label if passes == 1 else f"{label} ({k + 1}/{passes})", length, at, many)
-                _warn_if_too_fast(warnings, many, length, hand, step, source)
-                current = at(length)
-            else:
-                target = list(pose.theta_deg_tick(motion.sample(float(motion.duration)))[0])
-                timeline.move(label, current, target, step.transition, step.line)
-                current = target
-            timeline.hold(label, current, step.hold)
-            final = dict(getattr(motion, "final", None) or {})
+        current, final = _play_steps(steps, resolver, timeline, current, warnings)
         last_settings = steps[-1].transition if steps else TransitionSettings()
         if end == "open":
             timeline.move(OPEN, current, open_theta, replace(last_settings, duration=None), None)
@@ -406,6 +375,55 @@ def build_sequence(steps: Sequence[Step], hand: HandModel, *, source: str = "<se
         return motion
     finally:
         _LOADING.reset(token)
+
+
+def _start_posture(resolver: _Resolver, start: str, start_line: int | None,
+                   open_theta: list[float]) -> tuple[list[float], dict[str, str]]:
+    """Where the sequence starts: the open hand, or the end posture of the ``start`` gesture (and its final)."""
+    if start == OPEN:
+        return open_theta, {f: "E" for f in FINGERS}
+    motion, pose, _ = resolver.load(start, start_line)
+    return list(pose.theta_deg_tick(motion.sample(motion.duration))[0]), dict(getattr(motion, "final", None) or {})
+
+
+def _play_steps(steps: Sequence[Step], resolver: _Resolver, timeline: _Timeline, current: list[float],
+                warnings: list[str]) -> tuple[list[float], dict[str, str]]:
+    """Every step onto the timeline from ``current``: the posture it ends in and the last step's final."""
+    final: dict[str, str] = {}
+    for step in steps:
+        motion, pose, _path = resolver.load(step.ref, step.line)
+        for w in getattr(motion, "warnings", []):
+            if w not in warnings:
+                warnings.append(w)
+        current = _play_step(step, motion, pose, timeline, current, warnings)
+        final = dict(getattr(motion, "final", None) or {})
+    return current, final
+
+
+def _play_step(step: Step, motion: Motion, pose: Pose, timeline: _Timeline, current: list[float],
+               warnings: list[str]) -> list[float]:
+    """One step: a transition, then its curves (``play: spectrum``) or straight to its end posture,
+    then its hold; the posture it ends in."""
+    label, source = step.ref, timeline.source
+    if step.play == "spectrum":
+        if getattr(motion, "loop", False):
+            raise UserError(f"{step.ref} loops forever (loop: true), so it cannot be played as a step",
+                            _file(source), step.line)
+        first = list(pose.theta_deg_tick(motion.sample(0.0))[0])
+        timeline.move(label, current, first, step.transition, step.line)
+        at, many = _gesture_path(motion, pose, step.speed)
+        length = float(motion.duration) / step.speed
+        passes = max(1, int(getattr(motion, "repeat", 1)))
+        for k in range(passes):
+            timeline.add("gesture", label if passes == 1 else f"{label} ({k + 1}/{passes})", length, at, many)
+        _warn_if_too_fast(warnings, many, length, timeline.hand, step, source)
+        current = at(length)
+    else:
+        target = list(pose.theta_deg_tick(motion.sample(float(motion.duration)))[0])
+        timeline.move(label, current, target, step.transition, step.line)
+        current = target
+    timeline.hold(label, current, step.hold)
+    return current
 
 
 def _peak_speed(many: Callable[[np.ndarray], np.ndarray], length: float, rate: float) -> np.ndarray:
