@@ -101,6 +101,26 @@ class _Travel:
         self.flex = dict(zip(mapping.ids, at_max, strict=False))
 
 
+@dataclass(frozen=True)
+class _StopSearch:
+    """One servo's reel-in to its flexion stop: where it started, the routing's travel and the force levels."""
+
+    spec: ServoSpec
+    start: int                   # position when torque went on
+    flex: float                  # routing's reel-in ticks from the open hand to flexion
+    full: float                  # ... from extension to flexion
+    limit_travel: float          # no stall within this: the tendon is slack, broken or off its pulley
+    confirm: float               # the next level moving a stall less than this confirms the stop
+    levels: tuple[float, ...]    # force levels as fractions of the stall torque
+
+
+@dataclass(frozen=True)
+class _Stopped:
+    """The reel-in reached the stop; ``candidate``: the lower-force stall it confirmed (position, level)."""
+
+    candidate: tuple[int, int] | None
+
+
 class BusSession:
     """What every automatic calibrator shares: paced pauses that take stop signals, the switch into a
     force-limited mode, and putting every servo back (limp, position mode, full force, read back)."""
@@ -247,66 +267,88 @@ class AutoCalibrator(BusSession):
 
     # -- one servo ---------------------------------------------------------------------------------------
     def _one(self, spec: ServoSpec) -> ServoOutcome:
+        search = self._start_search(spec)
+        found = self._find_stop(search)
+        if isinstance(found, ServoOutcome):
+            return found
+        return self._measure_stop(search, found.candidate)
+
+    def _start_search(self, spec: ServoSpec) -> _StopSearch:
+        """The servo's travel from the routing and its force levels; then torque on at the lowest
+        level, holding where it stands."""
         o = self.options
-        sid, d = spec.id, spec.direction
+        sid = spec.id
         flex = self.travel.flex[sid]
         full = flex - self.travel.ext[sid]
-        limit_travel = full * (1.0 + o.slack_allowance)
-        confirm = max(15.0, o.confirm_fraction * flex)
         levels = self._force_fractions(spec)
         start = self._state(sid).position
         self.bus.set_torque_limit({sid: levels[0]})
         self.bus.write_goals({sid: start})
         self.bus.set_torque([sid], True)
+        return _StopSearch(spec, start, flex, full, full * (1.0 + o.slack_allowance),
+                           max(15.0, o.confirm_fraction * flex), tuple(levels))
+
+    def _find_stop(self, s: _StopSearch) -> ServoOutcome | _Stopped:
+        """Reel in; each stall is tried again with the next force level until more force moves it no
+        further (the stop). A failure is its outcome, the servo already paid out to its start."""
+        o, sid, d = self.options, s.spec.id, s.spec.direction
         level = 0
         candidate: tuple[int, int] | None = None    # (position, level) of a stall to confirm with more force
-        goal = float(start)
+        goal = float(s.start)
         while True:
-            stall = self._reel_in(spec, start, goal, limit_travel, flex)
-            if stall is None:
-                self._return(sid, start)
-                return ServoOutcome(sid, spec.channel, False,
-                                    f"servo {sid} ({spec.channel}): no hard stop within {limit_travel:.0f} ticks "
-                                    f"(the routing expects {full:.0f} from extension to flexion): tendon slack, "
-                                    f"broken or off its pulley", measured={"start": start})
-            present = stall
-            moved = (present - start) * d
-            if candidate is not None and (present - candidate[0]) * d < confirm:
-                break         # more force moved it no further: a hard stop, not a spring balance
-            if level + 1 >= len(levels):
-                if moved >= o.early_fraction * flex:
-                    self.reporter.event(CalEvent("note", f"servo {sid}: stalled at {moved:.0f} of {flex:.0f} ticks at "
-                                                          f"the highest force level; taking it as the stop", sid))
-                    break
-                self._return(sid, start)
-                return ServoOutcome(sid, spec.channel, False,
-                                    f"servo {sid} ({spec.channel}): stalled after {moved:.0f} ticks, "
-                                    f"{100 * moved / flex:.0f}% of the {flex:.0f} the routing expects, even at "
-                                    f"{o.force_levels_n[len(levels) - 1]:g} N: blocked joint, wrong routing or springs "
-                                    f"stronger than the force limit", measured={"start": start, "stall": present})
+            present = self._reel_in(s.spec, s.start, goal, s.limit_travel, s.flex)
+            if present is None:
+                self._return(sid, s.start)
+                return ServoOutcome(sid, s.spec.channel, False,
+                                    f"servo {sid} ({s.spec.channel}): no hard stop within {s.limit_travel:.0f} ticks "
+                                    f"(the routing expects {s.full:.0f} from extension to flexion): tendon slack, "
+                                    f"broken or off its pulley", measured={"start": s.start})
+            moved = (present - s.start) * d
+            if candidate is not None and (present - candidate[0]) * d < s.confirm:
+                return _Stopped(candidate)   # more force moved it no further: a hard stop, not a spring balance
+            if level + 1 >= len(s.levels):
+                if moved >= o.early_fraction * s.flex:
+                    self.reporter.event(CalEvent("note", f"servo {sid}: stalled at {moved:.0f} of {s.flex:.0f} "
+                                                          f"ticks at the highest force level; taking it as the stop",
+                                                 sid))
+                    return _Stopped(candidate)
+                return self._blocked(s, moved, present)
             candidate = (present, level)
             level += 1
-            self.reporter.event(CalEvent("note", f"servo {sid}: stalled at {moved:.0f} of {flex:.0f} ticks; "
+            self.reporter.event(CalEvent("note", f"servo {sid}: stalled at {moved:.0f} of {s.flex:.0f} ticks; "
                                                   f"checking with {o.force_levels_n[level]:g} N", sid))
-            self.bus.set_torque_limit({sid: levels[level]})
+            self.bus.set_torque_limit({sid: s.levels[level]})
             goal = float(present)
-        # On the stop: read it pushed (this force) and released (the lower force, goal back at the stop),
-        # and extrapolate to a relaxed tendon: the difference is tendon stretch, not joint travel.
+
+    def _blocked(self, s: _StopSearch, moved: float, present: int) -> ServoOutcome:
+        """A stall short of the routing's travel even at the top force level: paid out, reported."""
+        sid = s.spec.id
+        self._return(sid, s.start)
+        return ServoOutcome(sid, s.spec.channel, False,
+                            f"servo {sid} ({s.spec.channel}): stalled after {moved:.0f} ticks, "
+                            f"{100 * moved / s.flex:.0f}% of the {s.flex:.0f} the routing expects, even at "
+                            f"{self.options.force_levels_n[len(s.levels) - 1]:g} N: blocked joint, wrong routing or "
+                            f"springs stronger than the force limit", measured={"start": s.start, "stall": present})
+
+    def _measure_stop(self, s: _StopSearch, candidate: tuple[int, int] | None) -> ServoOutcome:
+        """On the stop: read it pushed (this force) and released (the lower force, goal back at the stop),
+        and extrapolate to a relaxed tendon: the difference is tendon stretch, not joint travel."""
+        o, sid, d, flex = self.options, s.spec.id, s.spec.direction, s.flex
         pushed = self._read_settled(sid)
         if candidate is not None:
-            self.bus.set_torque_limit({sid: levels[candidate[1]]})
+            self.bus.set_torque_limit({sid: s.levels[candidate[1]]})
             self.bus.write_goals({sid: candidate[0]})
         else:
             self.bus.write_goals({sid: pushed[0]})
         released = self._read_settled(sid)
-        stop = self._relaxed(pushed, released, levels[0], max(confirm, 0.1 * flex))
+        stop = self._relaxed(pushed, released, s.levels[0], max(s.confirm, 0.1 * flex))
         cal = limits_from_stop(d, stop, self.travel.ext[sid], flex, o.margin_ticks)
         self._return(sid, cal.zero_ticks)
-        travel = (stop - start) * d
-        return ServoOutcome(sid, spec.channel, True,
-                            f"servo {sid} ({spec.channel}): flexion stop at {stop} (pushed {pushed[0]}, released "
+        travel = (stop - s.start) * d
+        return ServoOutcome(sid, s.spec.channel, True,
+                            f"servo {sid} ({s.spec.channel}): flexion stop at {stop} (pushed {pushed[0]}, released "
                             f"{released[0]}), zero {cal.zero_ticks}, limits {cal.min_ticks}..{cal.max_ticks}",
-                            cal, {"start": start, "pushed": pushed[0], "released": released[0], "stop": stop,
+                            cal, {"start": s.start, "pushed": pushed[0], "released": released[0], "stop": stop,
                                   "travel": travel, "expected_flex": flex})
 
     def _state(self, sid: int) -> Any:
