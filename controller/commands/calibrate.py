@@ -12,10 +12,18 @@ from __future__ import annotations
 import argparse
 import datetime
 import sys
-from typing import Any, TextIO
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, TextIO
 
 from controller.bus.base import PortVanished
 from controller.errors import EXIT_BUS_FAULT, BusFault, UserError
+
+if TYPE_CHECKING:
+    from controller.bus.base import Bus
+    from controller.calibration.procedure import AutoOptions, BusSession, ServoOutcome
+    from controller.play.config import PlaySetup
+    from controller.play.ending import SignalEndings
+    from controller.transmission.mapping import ServoSpec
 
 EPILOG = """\
 examples:
@@ -139,21 +147,32 @@ def _stopped_line(ending: Any, bus: Any, calibrator: Any) -> str:
     return f"{ending.value}; every servo limp, nothing written"
 
 
-def _calibrate(args: argparse.Namespace, endings: Any) -> int:
-    from controller.calibration.linear import LinearCalibrator, LinearOptions
-    from controller.calibration.procedure import (
-        AutoCalibrator,
-        AutoOptions,
-        BusSession,
-        CalEvent,
-        ManualCalibrator,
-        merged_calibration,
-    )
+def _calibrate(args: argparse.Namespace, endings: SignalEndings) -> int:
     from controller.formats.safe_write import Overwrite, check_destination
     from controller.play.config import clean_stale_temps, load_play_setup
-    from controller.play.ending import Stopped
     from controller.play.target import target_bus
-    from controller.transmission.calibration_file import save_calibration
+
+    options = _auto_options(args)
+    setup = load_play_setup(args.hand)
+    ids = parse_ids(args.ids, setup.mapping.ids) if args.ids else list(setup.mapping.ids)
+    linear = _linear_selection(setup, ids, args.manual)
+    out_path = args.out or str(setup.calibration_file)
+    check_destination(out_path, Overwrite.REPLACE, flag="--out")   # a link there: refused before anything moves
+    for note in setup.notes + [f"removed {t}, left by an interrupted write of {out_path}"
+                               for t in clean_stale_temps(out_path)]:
+        print(f"handctl: note: {note}", file=sys.stderr)
+    job = _Job(args, setup, ids, linear, options, TerminalReporter(), endings)
+    with target_bus(setup.hand, setup.mapping, args.port, args.protocol, args.baud) as (bus, what):
+        job.announce(what)
+        outcomes = job.measure(bus)
+    if isinstance(outcomes, int):
+        return outcomes
+    return job.write(outcomes, out_path)
+
+
+def _auto_options(args: argparse.Namespace) -> AutoOptions:
+    """The reel-in options from the flags, each flag checked (a bad one: UserError before anything opens)."""
+    from controller.calibration.procedure import AutoOptions
 
     if args.port is None and args.out is None:
         raise UserError("without --port this calibrates the built-in emulator; give --out FILE so the hand's own "
@@ -166,80 +185,118 @@ def _calibrate(args: argparse.Namespace, endings: Any) -> int:
         options.force_levels_n = _parse_force(args.force)
     if not CURRENT_MIN <= args.current <= CURRENT_MAX:
         raise UserError(f"--current must be within {CURRENT_MIN:g}..{CURRENT_MAX:g} mA, got {args.current:g}")
-    setup = load_play_setup(args.hand)
-    ids = parse_ids(args.ids, setup.mapping.ids) if args.ids else list(setup.mapping.ids)
-    linear = _linear_selection(setup, ids, args.manual)
-    out_path = args.out or str(setup.calibration_file)
-    check_destination(out_path, Overwrite.REPLACE, flag="--out")   # a link there: refused before anything moves
-    for note in setup.notes + [f"removed {t}, left by an interrupted write of {out_path}"
-                               for t in clean_stale_temps(out_path)]:
-        print(f"handctl: note: {note}", file=sys.stderr)
-    reporter = TerminalReporter()
-    hand = setup.hand
-    with target_bus(hand, setup.mapping, args.port, args.protocol, args.baud) as (bus, what):
-        reporter.event(CalEvent("info", f"calibrating {len(ids)} servo(s) of {hand.name} on {what}, "
-                             f"{'manual' if args.manual else 'automatic'}"))
+    return options
+
+
+@dataclass
+class _Job:
+    """One `handctl calibrate` run: which servos, by which routine, and the calibrator once it runs
+    (what a stop signal's line reads back)."""
+
+    args: argparse.Namespace
+    setup: PlaySetup
+    ids: list[int]
+    linear: list[list[ServoSpec]] | None     # 1:1 servos' groups (ORCA's routine); None: tendon servos
+    options: AutoOptions
+    reporter: TerminalReporter
+    endings: SignalEndings
+    calibrator: BusSession | None = None
+
+    def announce(self, what: str) -> None:
+        """Say what is calibrated where; unless --yes (or --manual), wait for Enter before anything moves."""
+        from controller.calibration.procedure import CalEvent
+
+        args = self.args
+        self.reporter.event(CalEvent("info", f"calibrating {len(self.ids)} servo(s) of {self.setup.hand.name} on "
+                                             f"{what}, {'manual' if args.manual else 'automatic'}"))
         if not args.manual and not args.yes:
-            what_moves = ("group by group, to their flex and extend stops" if linear is not None
+            what_moves = ("group by group, to their flex and extend stops" if self.linear is not None
                           else "one at a time, up to their flexion stops")
-            reporter.prompt(f"The servos will move, {what_moves}. Keep the hand free "
-                            "and clear. Press Enter to start (Ctrl-C to cancel).")
-        lo, hi = list(hand.theta_min_deg), list(hand.theta_max_deg)
-        calibrator: BusSession | None = None
+            self.reporter.prompt(f"The servos will move, {what_moves}. Keep the hand free "
+                                 "and clear. Press Enter to start (Ctrl-C to cancel).")
+
+    def measure(self, bus: Bus) -> list[ServoOutcome] | int:
+        """The outcomes, or the exit code of a stop signal or a vanished port (said in one line)."""
+        from controller.play.ending import Stopped
+
         try:
-            if args.manual:     # waits on the user: a stop signal unwinds it at once (torque is off)
-                outcomes = ManualCalibrator(bus, setup.mapping, lo, hi, reporter).run(ids)
-            elif linear is not None:   # ORCA's routine; the same endings as below
-                linear_cal = LinearCalibrator(bus, setup.mapping, reporter, check_stop=endings.check)
-                calibrator = linear_cal
-                endings.settle()
-                outcomes = linear_cal.run_groups(linear, LinearOptions(current_ma=args.current))
-                endings.check()
-            else:
-                # a stop signal is taken at the calibrator's next pause; its finally puts every servo
-                # back (limp, position mode, full force) with the signals blocked, then reads them back
-                auto = AutoCalibrator(bus, setup.mapping, lo, hi, reporter, options, check_stop=endings.check)
-                calibrator = auto
-                endings.settle()
-                outcomes = auto.run(ids)
-                endings.check()   # a signal during the restore: the measurement is not written either
+            return self._run(bus)
         except Stopped as stop:
-            print(f"handctl: {_stopped_line(stop.ending, bus, calibrator)}", file=sys.stderr)
+            print(f"handctl: {_stopped_line(stop.ending, bus, self.calibrator)}", file=sys.stderr)
             return stop.ending.exit_code
         except PortVanished as err:   # one line: nothing reaches the servos any more
             print(f"handctl: {err}; nothing written; the servos keep their last state (the one being calibrated "
                   f"may be torqued, in current-based position mode): reconnect, then `handctl torque off`; the next "
                   f"play or calibrate puts the modes back", file=sys.stderr)
             return EXIT_BUS_FAULT
-    method = "manual" if args.manual else "auto"
-    cal, kept = merged_calibration(setup.calibration, outcomes, method, hand.name)
-    failed = [o for o in outcomes if not o.ok]
-    if linear is not None and len(failed) == len(outcomes) and not any(o.bus_fault for o in failed):
-        raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
-    if cal is None and linear is not None and not any(o.bus_fault for o in failed):
-        raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
-    if cal is None:
-        raise BusFault("calibration incomplete and no old entry to keep, so " + out_path + " is not written: "
-                       + "; ".join(o.message for o in failed))
-    channels = {s.id: s.channel for s in setup.specs}
+
+    def _run(self, bus: Bus) -> list[ServoOutcome]:
+        """The manual, ORCA (1:1) or reel-in routine over the selected servos."""
+        from controller.calibration.linear import LinearCalibrator, LinearOptions
+        from controller.calibration.procedure import AutoCalibrator, ManualCalibrator
+
+        setup, endings = self.setup, self.endings
+        lo, hi = list(setup.hand.theta_min_deg), list(setup.hand.theta_max_deg)
+        if self.args.manual:     # waits on the user: a stop signal unwinds it at once (torque is off)
+            return ManualCalibrator(bus, setup.mapping, lo, hi, self.reporter).run(self.ids)
+        if self.linear is not None:   # ORCA's routine; the same endings as below
+            linear_cal = LinearCalibrator(bus, setup.mapping, self.reporter, check_stop=endings.check)
+            self.calibrator = linear_cal
+            endings.settle()
+            outcomes = linear_cal.run_groups(self.linear, LinearOptions(current_ma=self.args.current))
+            endings.check()
+            return outcomes
+        # a stop signal is taken at the calibrator's next pause; its finally puts every servo
+        # back (limp, position mode, full force) with the signals blocked, then reads them back
+        auto = AutoCalibrator(bus, setup.mapping, lo, hi, self.reporter, self.options, check_stop=endings.check)
+        self.calibrator = auto
+        endings.settle()
+        outcomes = auto.run(self.ids)
+        endings.check()   # a signal during the restore: the measurement is not written either
+        return outcomes
+
+    def write(self, outcomes: list[ServoOutcome], out_path: str) -> int:
+        """Merge the outcomes into the old calibration and write it; a servo that failed: exit 1 (1:1
+        servos without their stops) or 3, its old entry kept."""
+        from controller.calibration.procedure import merged_calibration
+        from controller.transmission.calibration_file import save_calibration
+
+        setup, linear = self.setup, self.linear
+        method = "manual" if self.args.manual else "auto"
+        cal, kept = merged_calibration(setup.calibration, outcomes, method, setup.hand.name)
+        failed = [o for o in outcomes if not o.ok]
+        if linear is not None and len(failed) == len(outcomes) and not any(o.bus_fault for o in failed):
+            raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
+        if cal is None and linear is not None and not any(o.bus_fault for o in failed):
+            raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
+        if cal is None:
+            raise BusFault("calibration incomplete and no old entry to keep, so " + out_path + " is not written: "
+                           + "; ".join(o.message for o in failed))
+        channels = {s.id: s.channel for s in setup.specs}
+        try:
+            save_calibration(cal, out_path, comments=channels, header=_file_header(setup, method, kept))
+        except OSError as err:
+            raise UserError(f"cannot write {out_path}: {err.strerror}") from None
+        print(f"handctl: wrote {out_path} ({len(outcomes) - len(failed)} of {len(outcomes)} servo(s) measured)",
+              file=sys.stderr)
+        if failed and linear is not None and not any(o.bus_fault for o in failed):   # no stops found: exit 1
+            raise UserError(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
+                            + "; ".join(o.message for o in failed))
+        if failed:
+            raise BusFault(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
+                           + "; ".join(o.message for o in failed))
+        return 0
+
+
+def _file_header(setup: PlaySetup, method: str, kept: list[int]) -> str:
+    """The calibration file's header comment: which hand, how and when it was measured, what was kept."""
+    hand = setup.hand
     stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
     header = (f"Calibration of {hand.source} ({hand.name}): ticks at the open hand (zero) and the\n"
               f"min/max ticks the controller may ever command. Written by `handctl calibrate` ({method}) on {stamp}.")
     if kept:
         header += f"\nServo(s) {', '.join(map(str, kept))} could not be calibrated and keep their previous values."
-    try:
-        save_calibration(cal, out_path, comments=channels, header=header)
-    except OSError as err:
-        raise UserError(f"cannot write {out_path}: {err.strerror}") from None
-    print(f"handctl: wrote {out_path} ({len(outcomes) - len(failed)} of {len(outcomes)} servo(s) measured)",
-          file=sys.stderr)
-    if failed and linear is not None and not any(o.bus_fault for o in failed):   # no stops found: exit 1
-        raise UserError(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
-                        + "; ".join(o.message for o in failed))
-    if failed:
-        raise BusFault(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
-                       + "; ".join(o.message for o in failed))
-    return 0
+    return header
 
 
 def _linear_selection(setup: Any, ids: list[int], manual: bool) -> list[list[Any]] | None:
