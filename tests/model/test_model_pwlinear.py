@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from controller.model.pwlinear import PiecewiseLinear
@@ -31,6 +31,8 @@ def test_scalar_and_vectorized_agree_exactly(table, xs):
 
 @settings(max_examples=200, deadline=None)
 @given(tables(), finite, finite)
+# far from 0 on a short interval the difference quotients round by ~4e-8 (a CI run drew one)
+@example(PiecewiseLinear([-600.0, 600.0], [0.0, 695.1724137931036]), 599.0, 599.0011)
 def test_extremes_on_an_interval_bound_every_value(table, a, b):
     lo, hi = min(a, b), max(a, b)
     samples = np.linspace(lo, hi, 201)
@@ -39,8 +41,15 @@ def test_extremes_on_an_interval_bound_every_value(table, a, b):
     assert values.max() <= table.max_on(lo, hi) + 1e-9
     assert table(table.argmin_on(lo, hi)) == table.min_on(lo, hi)
     if hi - lo > 1e-3:
-        steps = np.abs(np.diff(values)) / np.diff(samples)
-        assert steps.max() <= table.max_abs_slope_on(lo, hi) * (1 + 1e-9) + 1e-9
+        spacing = np.diff(samples)
+        steps = np.abs(np.diff(values)) / spacing
+        # a difference quotient over a step h carries the rounding of its ends: about eps·|x|/h
+        # relative (the x's) and eps·|y|/h absolute (the values); at |x| ~ 600 and h = 5e-6 that is
+        # ~3e-8, which a fixed 1e-9 does not cover
+        eps, h = np.finfo(float).eps, float(spacing.min())
+        relative = 4.0 * eps * max(abs(lo), abs(hi)) / h
+        absolute = 4.0 * eps * (float(np.abs(values).max()) + 1.0) / h
+        assert steps.max() <= table.max_abs_slope_on(lo, hi) * (1 + 1e-9 + relative) + 1e-9 + absolute
 
 
 def test_constant_beyond_the_ends_and_slopes():
