@@ -11,13 +11,17 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from controller.errors import UserError
 from controller.extras import missing_extra
 from controller.names import CHANNELS, FINGERS, joints_of
 from controller.rehab.events import EventKind, Fault, Resume, Reversal, SessionEnd, SessionStart, Trace
 from controller.rehab.log import LogContents
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 FINGER_COLOURS = {"thumb": "#8c564b", "index": "#1f77b4", "middle": "#2ca02c", "ring": "#d62728", "little": "#9467bd"}
 JOINT_SHADES = {0: 1.0, 1: 0.72, 2: 0.45}   # proximal darkest
@@ -191,6 +195,16 @@ def _colour(channel: str) -> Any:
     return tuple(1 - (1 - c) * shade for c in base)
 
 
+def _mean(values: list[float] | None) -> float:
+    return sum(values) / len(values) if values else float("nan")
+
+
+def _grey(i: int) -> tuple[float, float, float]:
+    """The legend's shade of a finger's i-th joint (proximal 0), in grey: the key for every finger's colour."""
+    level = 1 - (1 - 0.35) * JOINT_SHADES[i]
+    return (level, level, level)
+
+
 def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
     """Write the report figure (PNG) to a path or a binary file."""
     try:
@@ -205,49 +219,60 @@ def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
     fingers = [f for f in FINGERS if any(j.startswith(f + ".") for j in joints)] or ["index"]
     fig = plt.figure(figsize=(12, 7.5), dpi=110)
     grid = GridSpec(2, len(fingers), figure=fig, height_ratios=[1.0, 1.1], hspace=0.45, wspace=0.25)
-    labels = [f"{s.block + 1}.{s.set}" for s in summary.sets]
-    x = list(range(len(summary.sets)))
     for k, finger in enumerate(fingers):
-        ax = fig.add_subplot(grid[0, k])
-        names = [f"{finger}.{j}" for j in joints_of(finger) if f"{finger}.{j}" in joints]
-        width = 0.8 / max(1, len(names))
-        for n, joint in enumerate(names):
-            xs = [i + (n - (len(names) - 1) / 2) * width for i in x]
-            def mean(values: list[float] | None) -> float:
-                return sum(values) / len(values) if values else float("nan")
+        _rom_panel(fig.add_subplot(grid[0, k]), summary, finger, first=k == 0)
+    _joint_legend(fig)
+    _load_panel(fig.add_subplot(grid[1, :]), summary)
+    st = summary.start
+    fig.suptitle(f"{st.get('script_name', '')} — {st.get('patient', '')}: {summary.completed_reps}/"
+                 f"{summary.planned_reps} reps, {len(summary.reversals)} reversals, ended {summary.end_reason}",
+                 fontsize=11)
+    fig.savefig(path, bbox_inches="tight", format="png")
+    plt.close(fig)
 
-            top = [mean(s.achieved.get(joint)) for s in summary.sets]
-            bottom = [mean(s.achieved_lo.get(joint)) for s in summary.sets]
-            ax.bar(xs, [t - b for t, b in zip(top, bottom, strict=False)], bottom=bottom, width=width * 0.92,
-                   color=_colour(joint))
-            for side in (1, 0):
-                want = [s.target[joint][side] if joint in s.target else float("nan") for s in summary.sets]
-                ax.scatter(xs, want, marker="_", s=110, color="black", linewidths=1.2, zorder=3)
-        ax.set_title(finger, fontsize=10, color=FINGER_COLOURS[finger], fontweight="bold")
-        ax.set_xticks(x)
-        ax.set_xticklabels(labels, fontsize=8)
-        ax.set_xlabel("block.set", fontsize=8)
-        if k == 0:
-            ax.set_ylabel("ROM reached per set (°)", fontsize=9)
-        ax.tick_params(axis="y", labelsize=8)
-        low = min([0.0] + [s.target[j][0] for s in summary.sets for j in names if j in s.target])
-        high = max([10.0] + [s.target[j][1] for s in summary.sets for j in names if j in s.target])
-        ax.set_ylim(low - 2.0, high * 1.12)
-        ax.grid(axis="y", alpha=0.3)
+
+def _rom_panel(ax: Axes, summary: Summary, finger: str, first: bool) -> None:
+    """One finger's ROM per set: a bar per joint from the mean lowest to the mean highest angle reached,
+    with the planned range's ends as black ticks."""
+    x = list(range(len(summary.sets)))
+    names = [f"{finger}.{j}" for j in joints_of(finger) if f"{finger}.{j}" in summary.joints]
+    width = 0.8 / max(1, len(names))
+    for n, joint in enumerate(names):
+        xs = [i + (n - (len(names) - 1) / 2) * width for i in x]
+        top = [_mean(s.achieved.get(joint)) for s in summary.sets]
+        bottom = [_mean(s.achieved_lo.get(joint)) for s in summary.sets]
+        ax.bar(xs, [t - b for t, b in zip(top, bottom, strict=False)], bottom=bottom, width=width * 0.92,
+               color=_colour(joint))
+        for side in (1, 0):
+            want = [s.target[joint][side] if joint in s.target else float("nan") for s in summary.sets]
+            ax.scatter(xs, want, marker="_", s=110, color="black", linewidths=1.2, zorder=3)
+    ax.set_title(finger, fontsize=10, color=FINGER_COLOURS[finger], fontweight="bold")
+    ax.set_xticks(x)
+    ax.set_xticklabels([f"{s.block + 1}.{s.set}" for s in summary.sets], fontsize=8)
+    ax.set_xlabel("block.set", fontsize=8)
+    if first:
+        ax.set_ylabel("ROM reached per set (°)", fontsize=9)
+    ax.tick_params(axis="y", labelsize=8)
+    low = min([0.0] + [s.target[j][0] for s in summary.sets for j in names if j in s.target])
+    high = max([10.0] + [s.target[j][1] for s in summary.sets for j in names if j in s.target])
+    ax.set_ylim(low - 2.0, high * 1.12)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def _joint_legend(fig: Figure) -> None:
+    """The key between the rows: the joint shades (in grey) and the planned-range ticks."""
     from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    def shade(i: int) -> tuple[float, float, float]:
-        grey = 0.35
-        level = 1 - (1 - grey) * JOINT_SHADES[i]
-        return (level, level, level)
-
-    keys: list[Artist] = [Patch(color=shade(i), label=label)
+    keys: list[Artist] = [Patch(color=_grey(i), label=label)
                           for i, label in enumerate(("mcp (thumb: cmc)", "pip (thumb: mcp)", "dip (thumb: ip)"))]
     keys.append(Line2D([], [], color="black", marker="_", ls="none", markersize=12, label="planned range (min, max)"))
     fig.legend(handles=keys, loc="center", bbox_to_anchor=(0.5, 0.505), ncol=4, fontsize=8, frameon=False)
-    ax = fig.add_subplot(grid[1, :])
+
+
+def _load_traces(summary: Summary) -> dict[str, tuple[list[float], list[float]]]:
+    """(session times, loads) per joint from the log's traces, with a gap (nan) between reps."""
     traces: dict[str, tuple[list[float], list[float]]] = {}
     last_rep: dict[str, object] = {}
     for tr in summary.log.of(EventKind.TRACE, Trace):
@@ -262,6 +287,12 @@ def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
                 if t is not None and v is not None:
                     xs.append(t)
                     ys.append(v)
+    return traces
+
+
+def _load_panel(ax: Axes, summary: Summary) -> None:
+    """The load of the exercised servos over session time, with thresholds, reversals and block starts."""
+    traces = _load_traces(summary)
     for joint in [c for c in CHANNELS if c in traces]:
         xs, ys = traces[joint]
         ax.plot(xs, ys, color=_colour(joint), lw=1.1, label=joint)
@@ -275,14 +306,7 @@ def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
     for e in summary.reversals:
         ax.scatter([e.get("session_s", 0)], [e.get("load", 0)], marker="v", s=60, color="red", zorder=4,
                    edgecolors="black", linewidths=0.5)
-    block_starts: dict[int, float] = {}
-    for rep in summary.log.reps:
-        block_starts.setdefault(rep["block"], float(rep["t_start"]))
-    for _i, (block, t0) in enumerate(sorted(block_starts.items(), key=lambda kv: kv[1])):
-        ax.axvline(t0, color="0.8", lw=0.8, zorder=0)
-        name = next((s.block_name for s in summary.sets if s.block == block), str(block))
-        ax.annotate(f"{block + 1} {name}", (t0, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
-                    xytext=(3, -10), textcoords="offset points", color="0.35")
+    _mark_block_starts(ax, summary)
     if summary.reversals:
         ax.scatter([], [], marker="v", s=60, color="red", edgecolors="black", linewidths=0.5, label="reversal")
     ax.set_title("load of the exercised servos over the session", fontsize=10)
@@ -294,12 +318,18 @@ def plot(summary: Summary, path: str | Path | IO[bytes]) -> None:
     if traces:
         ax.legend(fontsize=7, ncol=min(8, len(traces) + 1), loc="upper left", bbox_to_anchor=(0, -0.16),
                   frameon=False)
-    st = summary.start
-    fig.suptitle(f"{st.get('script_name', '')} — {st.get('patient', '')}: {summary.completed_reps}/"
-                 f"{summary.planned_reps} reps, {len(summary.reversals)} reversals, ended {summary.end_reason}",
-                 fontsize=11)
-    fig.savefig(path, bbox_inches="tight", format="png")
-    plt.close(fig)
+
+
+def _mark_block_starts(ax: Axes, summary: Summary) -> None:
+    """A faint vertical line, labelled with the block, where each block's first rep began."""
+    block_starts: dict[int, float] = {}
+    for rep in summary.log.reps:
+        block_starts.setdefault(rep["block"], float(rep["t_start"]))
+    for block, t0 in sorted(block_starts.items(), key=lambda kv: kv[1]):
+        ax.axvline(t0, color="0.8", lw=0.8, zorder=0)
+        name = next((s.block_name for s in summary.sets if s.block == block), str(block))
+        ax.annotate(f"{block + 1} {name}", (t0, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                    xytext=(3, -10), textcoords="offset points", color="0.35")
 
 
 def write_report(log: LogContents, out_dir: str | Path, with_plot: bool = True,
