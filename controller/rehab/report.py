@@ -114,9 +114,37 @@ def _mmss(seconds: float) -> str:
 
 
 def markdown(summary: Summary, png_name: str | None = "report.png") -> str:
+    """The report's Markdown: the header facts, then one section per table, then the stops and notes."""
+    lines = _md_header(summary)
+    if png_name:
+        lines += [f"![ROM per set and load over time]({png_name})", ""]
+    lines += ["## Reps per set", "", "| block | set | planned | completed | reversals |", "|---|---:|---:|---:|---:|"]
+    for s in summary.sets:
+        lines.append(f"| {s.block + 1} {s.block_name} | {s.set} | {s.planned} | {s.completed} | {s.reversals} |")
+    lines.append("")
+    lines += _md_rom(summary) + _md_reversals(summary)
+    if summary.faults:
+        lines += ["## Faults", ""]
+        for f in summary.faults:
+            lines.append(f"- {_mmss(f.get('session_s', 0))}: servo {f.get('servo')}: {', '.join(f.get('errors', []))}")
+        lines.append("")
+    ends = summary.log.of(EventKind.SESSION_END, SessionEnd)
+    details = [e["detail"] for e in ends if e.get("detail")]
+    if details:
+        lines += ["## Stops", ""] + [f"- {d}" for d in details] + [""]
+    notices = summary.start.get("notices") or []
+    if notices:
+        lines += ["## Limits applied (from the plan)", ""] + [f"- {n}" for n in notices] + [""]
+    for note in summary.log.notes:
+        lines.append(f"_Note: {note}_")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _md_header(summary: Summary) -> list[str]:
+    """The title and the session's facts: files, runs, ending, reps, time, reversals."""
     st = summary.start
-    lines = [f"# Session report: {st.get('script_name', '?')} — {st.get('patient', '?')}", ""]
-    lines += [
+    return [
+        f"# Session report: {st.get('script_name', '?')} — {st.get('patient', '?')}", "",
         f"- Script: `{st.get('script')}` (sha256 {str(st.get('script_sha256'))[:12]}…)",
         f"- Profile: `{st.get('profile')}` (sha256 {str(st.get('profile_sha256'))[:12]}…)",
         f"- Hand: `{st.get('hand')}`; bus: {st.get('bus', '?')}",
@@ -131,15 +159,13 @@ def markdown(summary: Summary, png_name: str | None = "report.png") -> str:
         f"- Load reversals: **{len(summary.reversals)}**; faults: {len(summary.faults)}",
         "",
     ]
-    if png_name:
-        lines += [f"![ROM per set and load over time]({png_name})", ""]
-    lines += ["## Reps per set", "", "| block | set | planned | completed | reversals |", "|---|---:|---:|---:|---:|"]
-    for s in summary.sets:
-        lines.append(f"| {s.block + 1} {s.block_name} | {s.set} | {s.planned} | {s.completed} | {s.reversals} |")
-    lines.append("")
-    lines += ["## Achieved ROM per joint per set", "",
-              "Maximum flexion reached (mean over the set's completed reps, from feedback) / the planned "
-              "maximum, in degrees; the plot shows the whole range reached.", ""]
+
+
+def _md_rom(summary: Summary) -> list[str]:
+    """One table per block: per joint and set, the mean maximum flexion reached / the planned maximum."""
+    lines = ["## Achieved ROM per joint per set", "",
+             "Maximum flexion reached (mean over the set's completed reps, from feedback) / the planned "
+             "maximum, in degrees; the plot shows the whole range reached.", ""]
     blocks: OrderedDict[int, list[SetSummary]] = OrderedDict()
     for s in summary.sets:
         blocks.setdefault(s.block, []).append(s)
@@ -152,38 +178,31 @@ def markdown(summary: Summary, png_name: str | None = "report.png") -> str:
         lines.append("| joint | " + " | ".join(f"set {s.set}" for s in sets) + " |")
         lines.append("|---|" + "---:|" * len(sets))
         for joint in joints:
-            cells = []
-            for s in sets:
-                got = s.achieved.get(joint)
-                want = s.target.get(joint)
-                a = f"{sum(got) / len(got):.1f}" if got else "—"
-                b = f"{want[1]:.1f}" if want else "—"
-                cells.append(f"{a} / {b}")
-            lines.append(f"| {joint} | " + " | ".join(cells) + " |")
+            lines.append(f"| {joint} | " + " | ".join(_md_rom_cell(s, joint) for s in sets) + " |")
         lines.append("")
-    if summary.reversals:
-        lines += ["## Load reversals", "", "| time | block | set | rep | joint | angle ° | load | threshold | in a row |",
-                  "|---:|---|---:|---:|---|---:|---:|---:|---:|"]
-        for e in summary.reversals:
-            lines.append(f"| {_mmss(e.get('session_s', 0))} | {e.get('block_name')} | {e.get('set')} | {e.get('rep')} | "
-                         f"{e.get('joint')} | {e.get('angle_deg')} | {e.get('load')} | {e.get('threshold')} | "
-                         f"{e.get('in_a_row')} |")
-        lines.append("")
-    if summary.faults:
-        lines += ["## Faults", ""]
-        for f in summary.faults:
-            lines.append(f"- {_mmss(f.get('session_s', 0))}: servo {f.get('servo')}: {', '.join(f.get('errors', []))}")
-        lines.append("")
-    ends = summary.log.of(EventKind.SESSION_END, SessionEnd)
-    details = [e["detail"] for e in ends if e.get("detail")]
-    if details:
-        lines += ["## Stops", ""] + [f"- {d}" for d in details] + [""]
-    notices = st.get("notices") or []
-    if notices:
-        lines += ["## Limits applied (from the plan)", ""] + [f"- {n}" for n in notices] + [""]
-    for note in summary.log.notes:
-        lines.append(f"_Note: {note}_")
-    return "\n".join(lines).rstrip() + "\n"
+    return lines
+
+
+def _md_rom_cell(s: SetSummary, joint: str) -> str:
+    got = s.achieved.get(joint)
+    want = s.target.get(joint)
+    a = f"{sum(got) / len(got):.1f}" if got else "—"
+    b = f"{want[1]:.1f}" if want else "—"
+    return f"{a} / {b}"
+
+
+def _md_reversals(summary: Summary) -> list[str]:
+    """The load reversals table (nothing when there were none)."""
+    if not summary.reversals:
+        return []
+    lines = ["## Load reversals", "", "| time | block | set | rep | joint | angle ° | load | threshold | in a row |",
+             "|---:|---|---:|---:|---|---:|---:|---:|---:|"]
+    for e in summary.reversals:
+        lines.append(f"| {_mmss(e.get('session_s', 0))} | {e.get('block_name')} | {e.get('set')} | {e.get('rep')} | "
+                     f"{e.get('joint')} | {e.get('angle_deg')} | {e.get('load')} | {e.get('threshold')} | "
+                     f"{e.get('in_a_row')} |")
+    lines.append("")
+    return lines
 
 
 def _colour(channel: str) -> Any:
