@@ -21,6 +21,10 @@ from controller.motion.render import Rendered
 from controller.names import CHANNEL_INDEX, CHANNELS, FINGERS, joints_of
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.gridspec import GridSpec
+
     from controller.model.hand import HandModel
     from controller.motion.load import Motion
 
@@ -143,26 +147,45 @@ def plot_motion(motion: Motion, rendered: Rendered, hand: HandModel, out_path: s
                 fmt: str | None = None) -> None:
     """Draw the figure and save it to ``out_path`` (a path or a binary file; PNG, or any format
     matplotlib knows, by ``fmt`` or the path's extension)."""
-    Figure = _matplotlib()
+    new_figure = _matplotlib()
     t = rendered.t
     fingers = moving_fingers(motion)
     shown = [c for c in CHANNELS if c.split(".")[0] in fingers]
     given = [c for c in CHANNELS if c in motion.given]
 
-    fig = Figure(figsize=(12.0, 9.6), dpi=100, layout="constrained")
+    fig = new_figure(figsize=(12.0, 9.6), dpi=100, layout="constrained")
     grid = fig.add_gridspec(3, snapshots, height_ratios=[1.0, 1.15, 0.85])
     ax_u = fig.add_subplot(grid[0, :])
     ax_th = fig.add_subplot(grid[1, :], sharex=ax_u)
     title = motion.name + (f" — {motion.description}" if motion.description else "")
     fig.suptitle(title if len(title) < 120 else title[:117] + "...", fontsize=13)
+    _spectrum_row(ax_u, motion, rendered, given)
+    _constraint_spans(ax_th, rendered)
+    _angles_row(ax_th, rendered, shown)
+    instants = np.linspace(t[0], t[-1], snapshots)
+    for x in instants:
+        for ax in (ax_u, ax_th):
+            ax.axvline(x, color="0.5", linewidth=0.6, linestyle=(0, (2, 3)))
+    _stick_row(fig, grid, rendered, hand, fingers, instants)
+    fig.legend(handles=[_finger_patch(f) for f in FINGERS], loc="lower right", ncol=5, fontsize=8,
+               frameon=False)
+    fig.savefig(out_path, format=fmt)
 
-    # Row 1: the spectrum.
+
+def _clipped(after: np.ndarray, asked: np.ndarray, tol: float) -> bool:
+    """Whether a channel's curve after the constraints leaves the one asked for by more than ``tol``."""
+    return bool(np.max(np.abs(after - asked)) > tol)
+
+
+def _spectrum_row(ax_u: Axes, motion: Motion, rendered: Rendered, given: list[str]) -> None:
+    """Row 1: u of every channel the motion writes, its end value labelled, thin where constraints clipped it."""
+    t = rendered.t
     ends = [float(rendered.u_desired[-1, CHANNEL_INDEX[c]]) for c in given]
     for c, end, y in zip(given, ends, spread(ends, LABEL_GAP), strict=False):
         colour, style = _style(c)
         col = CHANNEL_INDEX[c]
         ax_u.plot(t, rendered.u_desired[:, col], color=colour, linestyle=style, linewidth=_width(c, 2.0), label=c)
-        if np.max(np.abs(rendered.u[:, col] - rendered.u_desired[:, col])) > 1e-4:
+        if _clipped(rendered.u[:, col], rendered.u_desired[:, col], 1e-4):
             ax_u.plot(t, rendered.u[:, col], color=colour, linestyle=style, linewidth=0.9, alpha=0.6)
         ax_u.annotate(_fraction_label(end), (t[-1], y), xytext=(4, 0), textcoords="offset points",
                       va="center", fontsize=8, color=colour)
@@ -171,7 +194,7 @@ def plot_motion(motion: Motion, rendered: Rendered, hand: HandModel, out_path: s
         ax_u.text(0.5, 0.5, "every channel holds the open hand (u0)", transform=ax_u.transAxes, ha="center")
     ax_u.set_ylim(-0.02, 1.02)
     ax_u.set_ylabel("contraction u (normalized)")
-    clipped_u = any(np.max(np.abs(rendered.u[:, CHANNEL_INDEX[c]] - rendered.u_desired[:, CHANNEL_INDEX[c]])) > 1e-4
+    clipped_u = any(_clipped(rendered.u[:, CHANNEL_INDEX[c]], rendered.u_desired[:, CHANNEL_INDEX[c]], 1e-4)
                     for c in given)
     ax_u.set_title("multi-curve spectrum (channels the motion writes)"
                    + ("; thin: u after constraints" if clipped_u else ""), fontsize=10, loc="left")
@@ -179,46 +202,54 @@ def plot_motion(motion: Motion, rendered: Rendered, hand: HandModel, out_path: s
     if given:
         ax_u.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
 
-    # Row 2: joint angles with constraint spans.
-    shade_handles: list[Any] = []
-    if rendered.names:
-        acted = rendered.acted
-        active_any = acted.any(axis=0)
-        for k in np.flatnonzero(active_any)[: len(SHADE_COLOURS)]:
-            colour = SHADE_COLOURS[len(shade_handles) % len(SHADE_COLOURS)]
-            active = acted[:, k].astype(np.int8)
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], active, [0]])))
-            handle = None
-            for a, b in zip(edges[::2], edges[1::2], strict=False):
-                t0 = t[a]
-                t1 = t[min(b, len(t) - 1)]
-                handle = ax_th.axvspan(t0, t1 if t1 > t0 else t0 + 1e-3, color=colour, alpha=0.45, linewidth=0)
-            if handle is not None:
-                handle.set_label(f"active: {rendered.names[k]}")
-                shade_handles.append(handle)
+
+def _constraint_spans(ax_th: Axes, rendered: Rendered) -> None:
+    """Shade the time spans where each constraint acted (one colour per constraint, labelled once)."""
+    if not rendered.names:
+        return
+    t = rendered.t
+    acted = rendered.acted
+    labelled = 0
+    for k in np.flatnonzero(acted.any(axis=0))[: len(SHADE_COLOURS)]:
+        colour = SHADE_COLOURS[labelled % len(SHADE_COLOURS)]
+        active = acted[:, k].astype(np.int8)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], active, [0]])))
+        handle = None
+        for a, b in zip(edges[::2], edges[1::2], strict=False):
+            t0 = t[a]
+            t1 = t[min(b, len(t) - 1)]
+            handle = ax_th.axvspan(t0, t1 if t1 > t0 else t0 + 1e-3, color=colour, alpha=0.45, linewidth=0)
+        if handle is not None:
+            handle.set_label(f"active: {rendered.names[k]}")
+            labelled += 1
+
+
+def _angles_row(ax_th: Axes, rendered: Rendered, shown: list[str]) -> None:
+    """Row 2: the joint angles of the moving fingers, thin where the curve asked for more than they got."""
+    t = rendered.t
     for c in shown:
         colour, style = _style(c)
         col = CHANNEL_INDEX[c]
         ax_th.plot(t, rendered.theta[:, col], color=colour, linestyle=style, linewidth=_width(c, 1.8),
                    label=f"{c} θ")
         asked = rendered.theta_desired[:, col]
-        if np.max(np.abs(asked - rendered.theta[:, col])) > 0.05:
+        if _clipped(asked, rendered.theta[:, col], 0.05):
             ax_th.plot(t, asked, color=colour, linestyle=style, linewidth=0.8, alpha=0.5)
     ax_th.set_xlabel("time t (s)")
     ax_th.set_ylabel("joint angle θ (degrees, flexion +)")
+    held = any(_clipped(rendered.theta_desired[:, CHANNEL_INDEX[c]], rendered.theta[:, CHANNEL_INDEX[c]], 0.05)
+               for c in shown)
     ax_th.set_title("joint angles after the dip rule (dip = 2/3 pip) and constraints"
-                    + ("; thin: what the curve asked for" if any(
-                        np.max(np.abs(rendered.theta_desired[:, CHANNEL_INDEX[c]] - rendered.theta[:, CHANNEL_INDEX[c]]))
-                        > 0.05 for c in shown) else ""), fontsize=10, loc="left")
+                    + ("; thin: what the curve asked for" if held else ""), fontsize=10, loc="left")
     ax_th.grid(True, alpha=0.3)
     lines, labels = ax_th.get_legend_handles_labels()
     ax_th.legend(lines, labels, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False, ncol=1)
 
-    # Row 3: stick fingers at a few instants, all five, knuckles staggered so that none hides another.
-    instants = np.linspace(t[0], t[-1], snapshots)
-    for x in instants:
-        for ax in (ax_u, ax_th):
-            ax.axvline(x, color="0.5", linewidth=0.6, linestyle=(0, (2, 3)))
+
+def _stick_row(fig: Figure, grid: GridSpec, rendered: Rendered, hand: HandModel, fingers: list[str],
+               instants: np.ndarray) -> None:
+    """Row 3: stick fingers at a few instants, all five, knuckles staggered so that none hides another."""
+    t = rendered.t
     geometry = {f: finger_geometry(hand, f) for f in FINGERS}
     scale = max(length for length, _ in geometry.values())
     for k, when in enumerate(instants):
@@ -226,16 +257,8 @@ def plot_motion(motion: Motion, rendered: Rendered, hand: HandModel, out_path: s
         row = int(np.argmin(np.abs(t - when)))
         for f in reversed(FINGERS):                     # little at the back, thumb in front
             _, bones = geometry[f]
-            bx, by = KNUCKLES[f]
-            names = [f"{f}.{j}" for j in joints_of(f)]
-            angles = tuple(float(rendered.theta[row, CHANNEL_INDEX[n]]) for n in names)
-            # shift the finger to its base (element-wise: finger_points is an array)
-            pts = np.add(finger_points(bones, angles), (bx * scale, by * scale))  # type: ignore[arg-type]
-            ax.plot([-0.5 * scale, bx * scale], [by * scale, by * scale], color="0.8", linewidth=3,
-                    solid_capstyle="round", zorder=1)
-            moving = f in fingers
-            ax.plot(pts[:, 0], pts[:, 1], color=FINGER_COLOURS[f], linewidth=2.4 if moving else 1.4,
-                    alpha=1.0 if moving else 0.55, marker="o", markersize=3.2 if moving else 2.0, zorder=2)
+            angles = tuple(float(rendered.theta[row, CHANNEL_INDEX[f"{f}.{j}"]]) for j in joints_of(f))
+            _draw_finger(ax, f, bones, angles, scale, f in fingers)
         ax.set_xlim(-0.55 * scale, 1.1 * scale)
         ax.set_ylim(-0.95 * scale, 0.75 * scale)
         ax.set_aspect("equal")
@@ -244,6 +267,15 @@ def plot_motion(motion: Motion, rendered: Rendered, hand: HandModel, out_path: s
         ax.set_title(f"t = {t[row]:.2f} s", fontsize=9)
         if k == 0:
             ax.set_ylabel("side view, palm down\n(thumb front, little back)", fontsize=8)
-    fig.legend(handles=[_finger_patch(f) for f in FINGERS], loc="lower right", ncol=5, fontsize=8,
-               frameon=False)
-    fig.savefig(out_path, format=fmt)
+
+
+def _draw_finger(ax: Axes, finger: str, bones: tuple[float, float, float], angles: tuple[float, ...],
+                 scale: float, moving: bool) -> None:
+    """One side-view finger from its knuckle (with a grey palm line to it); a still finger drawn faint."""
+    bx, by = KNUCKLES[finger]
+    # shift the finger to its base (element-wise: finger_points is an array)
+    pts = np.add(finger_points(bones, angles), (bx * scale, by * scale))  # type: ignore[arg-type]
+    ax.plot([-0.5 * scale, bx * scale], [by * scale, by * scale], color="0.8", linewidth=3,
+            solid_capstyle="round", zorder=1)
+    ax.plot(pts[:, 0], pts[:, 1], color=FINGER_COLOURS[finger], linewidth=2.4 if moving else 1.4,
+            alpha=1.0 if moving else 0.55, marker="o", markersize=3.2 if moving else 2.0, zorder=2)
