@@ -163,27 +163,72 @@ def _fingers(fields: Fields) -> tuple[str, ...]:
     return tuple(out)
 
 
+@dataclass(frozen=True)
+class _Postures:
+    """Where a block's excursions start and go (an exercise), or the gesture file it plays."""
+
+    start: Posture
+    targets: tuple[Posture, ...] = ()
+    names: tuple[str, ...] = ()
+    fingers: tuple[str, ...] = ()
+    gesture_path: str | None = None
+
+
 def _block(raw: Any, index: int, line: int | None, script: Fields, poses: dict[str, NamedPose],
            defaults: dict[str, Any]) -> Block:
     if not isinstance(raw, dict):
         raise UserError(f"block {index + 1} must be a mapping (name:, exercise: or gesture:, reps:, ...)",
                         script.source, line)
     fields = Fields(raw, script.source, f"block {index + 1}")
+    kind = _block_kind(fields)
+    name = fields.string("name", f"block{index + 1}")
+    reps, sets, duration_s = _reps_sets(fields, defaults["timer_s"])
+    gesture = kind == "gesture"
+    speed = read_speed(fields, "speed", defaults["speed"] if not gesture else Speed(factor=1.0),
+                       allow_dps=not gesture)
+    postures = _block_postures(fields, kind, poses)
+    key_lines = {k: fields.line(k) for k in fields.data}
+    return Block(
+        index=index,
+        name=name,
+        line=line,
+        kind=kind,
+        reps=reps,
+        sets=sets,
+        holds=_holds(fields, defaults["holds"]),
+        rest_s=read_duration(fields, "rest", defaults["rest_s"], hi=MAX_REST_S),
+        speed=speed,
+        start=postures.start,
+        targets=postures.targets,
+        target_names=postures.names,
+        fingers=postures.fingers,
+        gesture_path=postures.gesture_path,
+        duration_s=duration_s,
+        warmup=_warmup(fields),
+        progression=_progression(fields, gesture),
+        rom=read_rom(fields.mapping("rom", what=f"rom of block {name!r}")) if fields.has("rom") else RomSpec(),
+        key_lines=key_lines,
+    )
+
+
+def _block_kind(fields: Fields) -> str:
+    """The block's kind (an exercise or "gesture"), refusing the keys that kind does not take."""
     common = {"name", "reps", "sets", "hold", "rest", "speed", "warmup", "progression", "rom", "duration"}
     if fields.has("gesture") and fields.has("exercise"):
         raise fields.error("a block plays either an exercise or a gesture, not both", "gesture")
     if fields.has("gesture"):
-        kind = "gesture"
         fields.reject_unknown(common | {"gesture"})
-    else:
-        exercise = fields.string("exercise", choices=EXERCISES) if fields.has("exercise") else None
-        if exercise is None:
-            raise fields.error("block needs `exercise: cycle|glide|isolation` or `gesture: FILE`")
-        kind = exercise
-        extra = {"cycle": {"from", "to"}, "glide": {"from", "poses"}, "isolation": {"from", "to", "fingers"}}
-        fields.reject_unknown(common | {"exercise"} | extra[kind])
-    name = fields.string("name", f"block{index + 1}")
+        return "gesture"
+    exercise = fields.string("exercise", choices=EXERCISES) if fields.has("exercise") else None
+    if exercise is None:
+        raise fields.error("block needs `exercise: cycle|glide|isolation` or `gesture: FILE`")
+    extra = {"cycle": {"from", "to"}, "glide": {"from", "poses"}, "isolation": {"from", "to", "fingers"}}
+    fields.reject_unknown(common | {"exercise"} | extra[exercise])
+    return exercise
 
+
+def _reps_sets(fields: Fields, timer_s: float | None) -> tuple[int | None, int, float | None]:
+    """(reps, or None for continuous; sets; duration) of a block, checked against each other."""
     reps: int | None
     raw_reps = fields.raw("reps", 1)
     if raw_reps == "continuous":
@@ -197,64 +242,31 @@ def _block(raw: Any, index: int, line: int | None, script: Fields, poses: dict[s
     if reps is None:
         if sets != 1:
             raise fields.error("a continuous block has one set (it cycles until its duration or the timer)", "sets")
-        if duration_s is None and defaults["timer_s"] is None:
+        if duration_s is None and timer_s is None:
             raise fields.error("reps: continuous needs a block `duration:` or a session `timer:`", "reps")
     elif duration_s is not None:
         raise fields.error("duration is for `reps: continuous` blocks; this block has a fixed number of reps", "duration")
+    return reps, sets, duration_s
 
-    gesture = kind == "gesture"
-    speed = read_speed(fields, "speed", defaults["speed"] if not gesture else Speed(factor=1.0),
-                       allow_dps=not gesture)
+
+def _block_postures(fields: Fields, kind: str, poses: dict[str, NamedPose]) -> _Postures:
+    """The start and targets of an exercise block (from the pose library), or a gesture block's file."""
     straight = poses["straight"].angles
-    targets: tuple[Posture, ...] = ()
-    names: tuple[str, ...] = ()
-    fingers: tuple[str, ...] = ()
-    start = straight
-    gesture_path = None
-    if gesture:
-        gesture_path = _resolve_path(fields, "gesture")
-    else:
-        start = read_posture(fields, "from", poses, default=straight)
-        if kind == "cycle":
-            targets = (read_posture(fields, "to", poses),)
-            names = (_posture_name(fields.raw("to")),)
-        elif kind == "isolation":
-            fingers = _fingers(fields)
-            targets = (read_posture(fields, "to", poses, default=poses["full_fist"].angles),)
-            names = tuple(fingers)
-        else:
-            items = fields.sequence("poses")
-            if not items:
-                raise fields.error("glide needs a list of poses, e.g. [hook, tabletop, straight_fist, full_fist]", "poses")
-            got = []
-            for i, item in enumerate(items):
-                holder = Fields(_one(item, items.line_of(i)), fields.source, "poses")
-                got.append(read_posture(holder, "pose", poses))
-            targets = tuple(got)
-            names = tuple(_posture_name(p) for p in items)
-
-    key_lines = {k: fields.line(k) for k in fields.data}
-    return Block(
-        index=index,
-        name=name,
-        line=line,
-        kind=kind,
-        reps=reps,
-        sets=sets,
-        holds=_holds(fields, defaults["holds"]),
-        rest_s=read_duration(fields, "rest", defaults["rest_s"], hi=MAX_REST_S),
-        speed=speed,
-        start=start,
-        targets=targets,
-        target_names=names,
-        fingers=fingers,
-        gesture_path=gesture_path,
-        duration_s=duration_s,
-        warmup=_warmup(fields),
-        progression=_progression(fields, gesture),
-        rom=read_rom(fields.mapping("rom", what=f"rom of block {name!r}")) if fields.has("rom") else RomSpec(),
-        key_lines=key_lines,
-    )
+    if kind == "gesture":
+        return _Postures(straight, gesture_path=_resolve_path(fields, "gesture"))
+    start = read_posture(fields, "from", poses, default=straight)
+    if kind == "cycle":
+        return _Postures(start, (read_posture(fields, "to", poses),), (_posture_name(fields.raw("to")),))
+    if kind == "isolation":
+        fingers = _fingers(fields)
+        return _Postures(start, (read_posture(fields, "to", poses, default=poses["full_fist"].angles),),
+                         tuple(fingers), fingers)
+    items = fields.sequence("poses")
+    if not items:
+        raise fields.error("glide needs a list of poses, e.g. [hook, tabletop, straight_fist, full_fist]", "poses")
+    targets = tuple(read_posture(Fields(_one(item, items.line_of(i)), fields.source, "poses"), "pose", poses)
+                    for i, item in enumerate(items))
+    return _Postures(start, targets, tuple(_posture_name(p) for p in items))
 
 
 def _one(value: Any, line: int) -> Any:
