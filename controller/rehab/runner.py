@@ -34,7 +34,9 @@ from controller.rehab.script import SessionScript, load_script
 
 if TYPE_CHECKING:
     from controller.model.hand import HandModel
+    from controller.play.config import PlaySetup
     from controller.play.ending import SignalEndings
+    from controller.play.loop import LoopConfig, LoopResult, RealtimeLoop
 
 BAR_WIDTH = 24
 
@@ -320,15 +322,67 @@ def run_session(opts: SessionOptions, out: TextIO | None = None) -> int:
     return run_command(lambda endings: _run_session(opts, stream, endings), stream)
 
 
+@dataclass
+class _Run:
+    """What one session run shares between its bring-up, the loop and its wrap-up."""
+
+    prep: Prepared
+    opts: SessionOptions
+    out: TextIO
+    setup: PlaySetup
+    config: LoopConfig
+    view: ProgressView
+    live: Any                  # the --view window (controller.commands._viewer.LiveView), or None
+    controls: Controls
+    log: SessionLog
+    started: bool = False      # the session began (its start event is logged)
+
+    def emit(self, event: Event) -> None:
+        self.log.write(event)
+        self.view.event(event)
+
+
 def _run_session(opts: SessionOptions, out: TextIO, endings: SignalEndings) -> int:
     prep = prepare(opts, out)
     describe_plan(prep, out)
     if opts.check:
         return 0
+    from controller.play.ending import Stopped
+    from controller.play.loop import LoopConfig
+
+    setup = _session_setup(prep, opts, out)
+    plan = prep.plan
+    config = LoopConfig(rate_hz=opts.rate or setup.bus.rate_hz, feedback_every=setup.bus.feedback_every,
+                        handle_signals=False)   # stop signals: `endings`, handed to the loop below
+    log_path = (Path(prep.resume_log.path) if prep.resume_log is not None
+                else _new_log_path(opts.log_dir, prep.script.name))
+    view = ProgressView(out, plan)
+    live = opts.view(setup, f"handctl session: {prep.script.name}") if opts.view is not None else None
+    run = _Run(prep, opts, out, setup, config, view, live, Controls(), SessionLog(log_path))
+    try:
+        source, exit_code = _run_on_bus(run, endings)
+    except Stopped:
+        if not run.started and prep.resume_log is None:
+            _drop_if_empty(log_path)    # the signal came during bring-up: no session, no log
+        raise
+    finally:
+        view.clear()
+        run.log.close()
+        if live is not None:
+            live.close()
+    if run.log.error:
+        print(f"handctl: warning: {log_path}: {run.log.error}", file=out)
+    done = sum(1 for e in read_log(log_path).reps if e.get("completed"))
+    print(f"handctl: session ended ({source.end_reason}): {done} of {len(plan.reps)} reps completed; "
+          f"log {log_path}; report: handctl report {log_path} --out DIR", file=out)
+    return exit_code
+
+
+def _session_setup(prep: Prepared, opts: SessionOptions, out: TextIO) -> PlaySetup:
+    """The hand's play setup, its warnings and notes said, stopping at the session's rest posture."""
+    import dataclasses
+
     from controller.play.config import load_play_setup
-    from controller.play.ending import Ending, Stopped, is_vanished
-    from controller.play.loop import LoopConfig, RealtimeLoop
-    from controller.play.target import target_bus
 
     setup = load_play_setup(prep.hand_model.source, opts.calibration)
     for problem in setup.warnings:
@@ -337,71 +391,58 @@ def _run_session(opts: SessionOptions, out: TextIO, endings: SignalEndings) -> i
         if note:
             print(f"handctl: note: {note}", file=out)
     # The loop's own stop ramp (Ctrl-C, SIGTERM, faults) goes to a rest posture inside the profile.
-    import dataclasses
-
     # A session ends by moving to that rest posture itself, so the loop need not ramp again after it.
     setup.safety = dataclasses.replace(setup.safety, rest_pose=tuple(prep.plan.rest_posture), on_finish="stay")
-    plan = prep.plan
-    config = LoopConfig(rate_hz=opts.rate or setup.bus.rate_hz, feedback_every=setup.bus.feedback_every,
-                        handle_signals=False)   # stop signals: `endings`, handed to the loop below
-    log_path = (Path(prep.resume_log.path) if prep.resume_log is not None
-                else _new_log_path(opts.log_dir, prep.script.name))
-    view = ProgressView(out, plan)
-    live = opts.view(setup, f"handctl session: {prep.script.name}") if opts.view is not None else None
-    controls = Controls()
-    log = SessionLog(log_path)
-    exit_code = 0
-    started = False
-    try:
-        def emit(event: Event) -> None:
-            log.write(event)
-            view.event(event)
+    return setup
 
-        with target_bus(prep.hand_model, setup.mapping, opts.port, opts.protocol, opts.baud,
-                        sim_faults=opts.sim_faults) as (bus, where):
-            setup.say_nominal(opts.port, out)
-            endings.settle()    # from here the session's own end handles every signal
-            started = True
-            emit(_start_event(prep, "session_resume" if prep.resume_log is not None else "session_start", opts, where))
-            print(f"handctl: log {log_path}; running on {where} at {config.rate_hz:g} Hz "
-                  f"(keys: p pause/resume, s skip block, q stop; Ctrl-C stops)", file=out)
-            source = SessionSource(plan, emit, reversal_settings(plan), controls, prep.start_rep, prep.elapsed_s,
-                                   status=view.tick)
-            loop_source: Any = source
-            if live is not None:       # the view's label: the exercise, set and rep running now
-                live.label = lambda: view.line(source.progress())
-                loop_source = live.wrap(source)
-            loop = RealtimeLoop(prep.hand_model, bus, setup.mapping, config, safety=setup.safety_policy())
-            with keyboard(controls, opts.keys), control_signals(controls), \
-                    endings.listen(lambda ending: loop.request_stop(ending.value)):
-                try:
-                    result = loop.run(loop_source)
-                except BaseException as err:   # the hand is safe: log how the run ended, then report it
-                    view.clear()
-                    if isinstance(err, BusFault):
-                        ending = Ending.VANISHED if is_vanished(err) else Ending.FAULT
-                    else:          # a bug: the loop made the hand safe; log it, then the traceback
-                        ending = Ending.ERROR
-                    source.finish(ending.value, str(err) or type(err).__name__)
-                    raise
-            view.clear()
-            for note in result.notes:
-                print(f"handctl: note: {note}", file=out)
-            if not source.ended:
-                source.finish(result.stop_reason)
-                exit_code = result.exit_code
-    except Stopped:
-        if not started and prep.resume_log is None:
-            _drop_if_empty(log_path)    # the signal came during bring-up: no session, no log
-        raise
-    finally:
+
+def _run_on_bus(run: _Run, endings: SignalEndings) -> tuple[SessionSource, int]:
+    """Open the bus, log the session's start and run the loop on it; the source and the exit code."""
+    from controller.play.loop import RealtimeLoop
+    from controller.play.target import target_bus
+
+    prep, opts, out, plan = run.prep, run.opts, run.out, run.prep.plan
+    exit_code = 0
+    with target_bus(prep.hand_model, run.setup.mapping, opts.port, opts.protocol, opts.baud,
+                    sim_faults=opts.sim_faults) as (bus, where):
+        run.setup.say_nominal(opts.port, out)
+        endings.settle()    # from here the session's own end handles every signal
+        run.started = True
+        run.emit(_start_event(prep, "session_resume" if prep.resume_log is not None else "session_start", opts, where))
+        print(f"handctl: log {run.log.path}; running on {where} at {run.config.rate_hz:g} Hz "
+              f"(keys: p pause/resume, s skip block, q stop; Ctrl-C stops)", file=out)
+        source = SessionSource(plan, run.emit, reversal_settings(plan), run.controls, prep.start_rep,
+                               prep.elapsed_s, status=run.view.tick)
+        loop_source: Any = source
+        if run.live is not None:       # the view's label: the exercise, set and rep running now
+            run.live.label = lambda: run.view.line(source.progress())
+            loop_source = run.live.wrap(source)
+        loop = RealtimeLoop(prep.hand_model, bus, run.setup.mapping, run.config, safety=run.setup.safety_policy())
+        with keyboard(run.controls, opts.keys), control_signals(run.controls), \
+                endings.listen(lambda ending: loop.request_stop(ending.value)):
+            result = _run_loop(loop, loop_source, source, run.view)
+        run.view.clear()
+        for note in result.notes:
+            print(f"handctl: note: {note}", file=out)
+        if not source.ended:
+            source.finish(result.stop_reason)
+            exit_code = result.exit_code
+    return source, exit_code
+
+
+def _run_loop(loop: RealtimeLoop, loop_source: Any, source: SessionSource, view: ProgressView) -> LoopResult:
+    """Run the loop; if it raises (the hand is already safe), log how the run ended, then re-raise."""
+    from controller.play.ending import Ending, is_vanished
+
+    try:
+        return loop.run(loop_source)
+    except BaseException as err:
         view.clear()
-        log.close()
-        if live is not None:
-            live.close()
-    if log.error:
-        print(f"handctl: warning: {log_path}: {log.error}", file=out)
-    done = sum(1 for e in read_log(log_path).reps if e.get("completed"))
-    print(f"handctl: session ended ({source.end_reason}): {done} of {len(plan.reps)} reps completed; "
-          f"log {log_path}; report: handctl report {log_path} --out DIR", file=out)
-    return exit_code
+        if not isinstance(err, BusFault):
+            ending = Ending.ERROR      # a bug: the loop made the hand safe; log it, then the traceback
+        elif is_vanished(err):
+            ending = Ending.VANISHED
+        else:
+            ending = Ending.FAULT
+        source.finish(ending.value, str(err) or type(err).__name__)
+        raise
