@@ -63,6 +63,7 @@ class Play:
 
 
 Step = Move | Hold | Play
+RepParts = tuple[list[Step], float, float, dict[str, tuple[float, float]]]   # steps, ROM fraction, speed, span
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,26 @@ def _excursions(block: Block, rom_f: float, warm_f: float,
         mid = _blend(start, far, 0.5)
         out.append(_Excursion(_blend(mid, start, warm_f), _blend(mid, far, warm_f), label))
     return out
+
+
+@dataclass
+class _Timeline:
+    """The plan so far, as the blocks are planned in order."""
+
+    reps: list[Rep] = field(default_factory=list)
+    total: float = 0.0                 # planned seconds
+    current: Posture | None = None     # where the last planned rep ends
+    timer_hit: bool = False            # the session timer cut the plan
+
+
+@dataclass
+class _BlockTally:
+    """What one block's planning adds up across its sets."""
+
+    k: int = 0                         # reps planned in the block (warm-up counts them)
+    block_time: float = 0.0            # planned seconds of the block
+    asked_dps: float = 0.0             # the fastest speed a rep asked for
+    exercised: set[str] = field(default_factory=set)
 
 
 def warmup_fraction(block: Block, k: int) -> float:
@@ -245,7 +266,7 @@ class Planner:
 
     # -- reps ---------------------------------------------------------------------------------
     def _exercise_rep(self, block: Block, limits: EffectiveLimits, limiter: Limiter, set_i: int, k: int,
-                      first_in_set: bool) -> tuple[list[Step], float, float, dict[str, tuple[float, float]]]:
+                      first_in_set: bool) -> RepParts:
         rom_f = block.progression.rom_fraction(set_i)
         warm_f = warmup_fraction(block, k)
         base = block.speed.resolve(self._default_dps())
@@ -291,94 +312,97 @@ class Planner:
                             f"duration, or slow the reps down)", self.script.source, block.line)
 
     def plan(self) -> Plan:
-        reps: list[Rep] = []
+        line = _Timeline()
         blocks: list[BlockPlan] = []
-        total = 0.0
-        timer = self.script.timer_s
-        current: Posture | None = None
-        timer_hit = False
         for block in self.script.blocks:
-            limits = self._limits(block)
-            limiter = Limiter(limits, self.hand.constrain)
-            gesture = None
-            if block.kind == "gesture":
-                if self.gesture_loader is None:
-                    raise UserError(f"block {block.name!r} plays a gesture, which needs the gesture modules "
-                                    f"(controller.motion.load)", self.script.source, block.line)
-                gesture = self.gesture_loader(block, limits, limiter, self.script.source, self.factor)
-                self.notices.extend(gesture.notices)
-            else:
-                self._rom_notices(block, limits, limiter)
-            bp = BlockPlan(block.index, block.name, block.kind, block.sets, [], limits)
-            exercised: set[str] = set()
-            asked_dps = 0.0
-            k = 0
-            block_time = 0.0
-            for set_i in range(block.sets):
-                count = 0
-                n = 0
-                while True:
-                    if block.reps is not None and n >= block.reps:
-                        break
-                    if gesture is not None:
-                        steps, frac, speed, span = gesture.rep(set_i, k, n == 0, self.factor)
-                    else:
-                        steps, frac, speed, span = self._exercise_rep(block, limits, limiter, set_i, k, n == 0)
-                    asked_dps = max(asked_dps, speed)
-                    if current is None:
-                        first = next(s for s in steps if isinstance(s, Move))
-                        current = first.target
-                    duration, current_after = _simulate(steps, current)
-                    if block.reps is None:
-                        self._check_continuous(block, duration, len(reps), total, block_time)
-                    if (block.reps is None and block.duration_s is not None
-                            and block_time + duration > block.duration_s / self.factor):
-                        break
-                    if timer is not None and total + duration > timer / self.factor:
-                        timer_hit = True
-                        break
-                    reps.append(Rep(len(reps), block.index, block.name, set_i + 1, n + 1, frac, speed,
-                                    tuple(steps), tuple(c for c in CHANNELS if c in span), span, duration))
-                    exercised.update(span)
-                    current = current_after
-                    total += duration
-                    block_time += duration
-                    count += 1
-                    n += 1
-                    k += 1
-                bp.reps_per_set.append(count)
-                if timer_hit:
-                    break
-            planned_total = (block.reps or 0) * block.sets
-            if block.reps is not None and timer_hit:
-                bp.cut_by_timer = planned_total - sum(bp.reps_per_set)
-            if gesture is None:
-                self._speed_notices(block, limits, exercised, asked_dps)
-            blocks.append(bp)
-            if timer_hit:
-                for rest in self.script.blocks[block.index + 1:]:
-                    lim = self._limits(rest)
-                    blocks.append(BlockPlan(rest.index, rest.name, rest.kind, rest.sets, [0] * rest.sets, lim,
-                                            (rest.reps or 0) * rest.sets))
+            blocks.append(self._plan_block(block, line))
+            if line.timer_hit:
+                blocks += [self._left_out(rest) for rest in self.script.blocks[block.index + 1:]]
                 break
-        if timer_hit:
+        if line.timer_hit:
             cut = sum(b.cut_by_timer for b in blocks)
             if cut:
                 self.notices.append(Notice(f"the session timer ({self.script.timer_s:g} s) leaves out {cut} of the "
                                            f"reps the script asks for", self.script.source, None))
-        if not reps:
+        if not line.reps:
             raise UserError("the plan has no reps (the timer is shorter than the first rep?)", self.script.source)
         self._threshold_notices()
         session_limits = intersect(self.hand, self.profile, self.script.rom)
         rest_posture = Limiter(session_limits, self.hand.constrain).posture(self.script.poses["straight"].angles)
-        return Plan(self.script, self.profile, self.hand, self.factor, reps, blocks, self.notices, rest_posture)
+        return Plan(self.script, self.profile, self.hand, self.factor, line.reps, blocks, self.notices, rest_posture)
+
+    def _plan_block(self, block: Block, line: _Timeline) -> BlockPlan:
+        """Plan a block's sets onto the timeline, up to the timer; its notices go to ``self.notices``."""
+        limits = self._limits(block)
+        limiter = Limiter(limits, self.hand.constrain)
+        gesture = self._load_gesture(block, limits, limiter) if block.kind == "gesture" else None
+        if gesture is None:
+            self._rom_notices(block, limits, limiter)
+
+        def make(set_i: int, k: int, first_in_set: bool) -> RepParts:
+            if gesture is not None:
+                return gesture.rep(set_i, k, first_in_set, self.factor)
+            return self._exercise_rep(block, limits, limiter, set_i, k, first_in_set)
+
+        bp = BlockPlan(block.index, block.name, block.kind, block.sets, [], limits)
+        tally = _BlockTally()
+        for set_i in range(block.sets):
+            bp.reps_per_set.append(self._plan_set(block, set_i, make, line, tally))
+            if line.timer_hit:
+                break
+        if block.reps is not None and line.timer_hit:
+            bp.cut_by_timer = block.reps * block.sets - sum(bp.reps_per_set)
+        if gesture is None:
+            self._speed_notices(block, limits, tally.exercised, tally.asked_dps)
+        return bp
+
+    def _load_gesture(self, block: Block, limits: EffectiveLimits, limiter: Limiter) -> GesturePlan:
+        if self.gesture_loader is None:
+            raise UserError(f"block {block.name!r} plays a gesture, which needs the gesture modules "
+                            f"(controller.motion.load)", self.script.source, block.line)
+        gesture = self.gesture_loader(block, limits, limiter, self.script.source, self.factor)
+        self.notices.extend(gesture.notices)
+        return gesture
+
+    def _plan_set(self, block: Block, set_i: int, make: Callable[[int, int, bool], RepParts], line: _Timeline,
+                  tally: _BlockTally) -> int:
+        """Append one set's reps to the timeline until the set, the block's duration or the timer ends;
+        how many reps it got."""
+        n = 0
+        while block.reps is None or n < block.reps:
+            steps, frac, speed, span = make(set_i, tally.k, n == 0)
+            tally.asked_dps = max(tally.asked_dps, speed)
+            if line.current is None:
+                line.current = next(s for s in steps if isinstance(s, Move)).target
+            duration, current_after = _simulate(steps, line.current)
+            if block.reps is None:
+                self._check_continuous(block, duration, len(line.reps), line.total, tally.block_time)
+                if block.duration_s is not None and tally.block_time + duration > block.duration_s / self.factor:
+                    break
+            if self.script.timer_s is not None and line.total + duration > self.script.timer_s / self.factor:
+                line.timer_hit = True
+                break
+            line.reps.append(Rep(len(line.reps), block.index, block.name, set_i + 1, n + 1, frac, speed,
+                                 tuple(steps), tuple(c for c in CHANNELS if c in span), span, duration))
+            tally.exercised.update(span)
+            line.current = current_after
+            line.total += duration
+            tally.block_time += duration
+            n += 1
+            tally.k += 1
+        return n
+
+    def _left_out(self, block: Block) -> BlockPlan:
+        """A block the timer leaves out entirely: no reps, all of them cut."""
+        return BlockPlan(block.index, block.name, block.kind, block.sets, [0] * block.sets, self._limits(block),
+                         (block.reps or 0) * block.sets)
 
 
 @dataclass
 class GesturePlan:
     """What a gesture block contributes: reps built from its motion, and notices."""
 
-    rep: Callable[[int, int, bool, float], tuple[list[Step], float, float, dict[str, tuple[float, float]]]]
+    rep: Callable[[int, int, bool, float], RepParts]
     notices: list[Notice]
 
 
