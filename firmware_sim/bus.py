@@ -132,13 +132,12 @@ class SimBus:
     def step(self, dt: float) -> None:
         """One physics step of length dt for every servo and the hand."""
         now = self.t_phys
-        faults = self.faults
-        check_stuck = faults is not None and bool(faults.faults)
+        faults = self.faults if self.faults is not None and self.faults.faults else None
         servos = self.servos
         olds = [s.q for s in servos]
         for s in servos:
-            if check_stuck:
-                s.stuck = faults.stuck(s.id, now)  # type: ignore[union-attr]
+            if faults is not None:
+                s.stuck = faults.stuck(s.id, now)
             elif s.stuck:
                 s.stuck = False
             s.motion_step(dt)

@@ -167,7 +167,7 @@ def decode(buf: bytes) -> tuple[int, Frame | Garbage | None]:
     total, frame = _frame_at(buf, 0)
     if total < 0:
         return 1, Garbage(bytes(buf[:1]))
-    if total > 0 and frame.crc_ok:              # type: ignore[union-attr]
+    if total > 0 and frame is not None and frame.crc_ok:
         return total, frame                     # the common case
     nxt = buf.find(HEADER, 4)
     if total == 0:

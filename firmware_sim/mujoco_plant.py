@@ -125,10 +125,10 @@ class MujocoHand(TendonHand):
     def settle(self, servos: list[Servo], now: float) -> None:
         """Integrate MuJoCo from the last call to `now` (bus time) with the servos' new shafts."""
         faults = self.bus.faults if self.bus is not None else None
-        has_faults = faults is not None and bool(faults.faults)
+        active = faults if faults is not None and faults.faults else None
         snapped: set[int] = set()
-        if has_faults:
-            for f in faults.snaps(now):  # type: ignore[union-attr]
+        if active is not None:
+            for f in active.snaps(now):
                 for t in self.tendons:
                     named = f.ids is not None and t.servo_id in f.ids
                     if named or (f.channel is not None and t.channel == f.channel):
@@ -147,7 +147,7 @@ class MujocoHand(TendonHand):
             if t.two_way:
                 m.actuator_forcerange[a, 1] = limit
             target[a] = self._excursion(t, s) / 1000.0 if s is not None else 0.0
-        spasms = faults.spasms(now) if has_faults else []  # type: ignore[union-attr]
+        spasms = active.spasms(now) if active is not None else []
         if not spasms:
             d.qfrc_applied[:] = 0.0
         if self._t0 is None:

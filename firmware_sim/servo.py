@@ -266,7 +266,8 @@ class Servo:
             result = W_FAIL
         was_on = self.torque_on
         self.mem[addr:end] = data
-        regs, _ = self.table.write_plan(addr, end - addr)  # type: ignore[misc]
+        plan = self.table.write_plan(addr, end - addr)        # a checked write: its range is in the table
+        regs = plan[0] if plan is not None else ()
         if any(r.name in _CACHED for r in regs):
             self._cache()
         if self.torque_on and not was_on:

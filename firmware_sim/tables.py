@@ -133,9 +133,8 @@ class ControlTable:
         None when the range leaves the table. Cached: the hot path writes the same ranges.
         """
         key = (addr, length)
-        plan = self._plans.get(key, False)
-        if plan is not False:
-            return plan  # type: ignore[return-value]
+        if key in self._plans:
+            return self._plans[key]
         if addr < 0 or length <= 0 or addr + length > self.size:
             result = None
         else:

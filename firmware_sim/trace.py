@@ -38,8 +38,9 @@ class TraceWriter:
             return
         self.next_t = (int(now / PERIOD_S + 1e-6) + 1) * PERIOD_S
         row: list[str] = [f"{now:.4f}"]
-        if self.joints:
-            angles = self.bus.hand.joint_angles_deg()  # type: ignore[union-attr]
+        hand = self.bus.hand
+        if self.joints and hand is not None:
+            angles = hand.joint_angles_deg()
             row += [f"{angles[j]:.3f}" for j in self.joints]
         for s in self.bus.servos:
             row += [str(round(s.q)), f"{s.torque_nm / s.stall_nm:.4f}"]

@@ -115,10 +115,9 @@ def parse_servos(raw: Mapping, source: str, hand: object = None) -> list[ServoSp
         if channel in seen_channels:
             raise item.error(f"channel {channel} already has a servo (line {seen_channels[channel]})", "channel")
         seen_channels[channel] = item.line("channel") or 0
-        model = str(pick("model", "string"))
-        kind = Transmission(pick("transmission", "string", fallback="tendon",
-                                 choices=tuple(t.value for t in Transmission)))
-        rounding = Rounding(pick("rounding", "string", fallback="nearest", choices=tuple(r.value for r in Rounding)))
+        model = pick.string("model")
+        kind = Transmission(pick.string("transmission", fallback="tendon", choices=tuple(t.value for t in Transmission)))
+        rounding = Rounding(pick.string("rounding", fallback="nearest", choices=tuple(r.value for r in Rounding)))
         if kind is Transmission.TENDON:
             specs.append(_tendon_spec(item, servo_id, channel, model, rounding, cindex, pick))
             continue
@@ -156,25 +155,39 @@ class _Pick:
     item: Fields
     defaults: Fields | None
 
-    def __call__(self, key: str, reader: str, fallback: object = None, **kw: object) -> object:
-        """The servo's own value, else the defaults', else ``fallback`` (None: required)."""
+    def _source(self, key: str, required: bool) -> Fields | None:
+        """Where ``key`` is given: the servo's own entry, else the defaults; None: neither (a fallback
+        applies), or the error when the key is required."""
         if self.item.has(key):
-            return getattr(self.item, reader)(key, **kw)
+            return self.item
         if self.defaults is not None and self.defaults.has(key):
-            return getattr(self.defaults, reader)(key, **kw)
-        if fallback is None:
+            return self.defaults
+        if required:
             raise self.item.error(f"servo has no {key!r} and servos.defaults does not give one")
-        return fallback
+        return None
+
+    def string(self, key: str, fallback: str | None = None, choices: tuple[str, ...] | None = None) -> str:
+        where = self._source(key, fallback is None)
+        return where.string(key, choices=choices) if where is not None else str(fallback)
+
+    def number(self, key: str, fallback: float | None = None, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False) -> float:
+        where = self._source(key, fallback is None)
+        return where.number(key, lo=lo, hi=hi, lo_open=lo_open) if where is not None else float(fallback or 0.0)
+
+    def integer(self, key: str, fallback: int | None = None, lo: int | None = None) -> int:
+        where = self._source(key, fallback is None)
+        return where.integer(key, lo=lo) if where is not None else int(fallback or 0)
 
 
 def _tendon_spec(item: Fields, servo_id: int, channel: str, model: str, rounding: Rounding,
                  cindex: Mapping[str, int], pick: _Pick) -> ServoSpec:
     """A tendon servo entry: its pulley, direction, ticks per revolution and routing."""
-    radius = float(pick("pulley_radius_mm", "number", lo=0.0, lo_open=True, hi=MAX_ARM_MM))  # type: ignore[arg-type]
-    direction = int(pick("direction", "integer", fallback=1))  # type: ignore[call-overload]
+    radius = pick.number("pulley_radius_mm", lo=0.0, lo_open=True, hi=MAX_ARM_MM)
+    direction = pick.integer("direction", fallback=1)
     if direction not in (1, -1):
         raise item.error(f"direction must be 1 or -1, got {direction}", "direction" if item.has("direction") else None)
-    tpr = int(pick("ticks_per_rev", "integer", fallback=DEFAULT_TICKS_PER_REV, lo=2))  # type: ignore[call-overload]
+    tpr = pick.integer("ticks_per_rev", fallback=DEFAULT_TICKS_PER_REV, lo=2)
     routing = _parse_routing(item, servo_id, channel, cindex)
     return ServoSpec(servo_id, channel, model, routing, radius, direction, tpr, Transmission.TENDON,
                      False, rounding)
@@ -222,15 +235,15 @@ def _check_crossed_actuated(specs: Sequence[ServoSpec], entries: Sequence[object
 
 def _linear_spec(item: Fields, servo_id: int, channel: str, model: str, kind: Transmission, rounding: Rounding,
                  index: Mapping[str, int], lo_deg: Sequence[float], hi_deg: Sequence[float],
-                 pick: object) -> ServoSpec:
+                 pick: _Pick) -> ServoSpec:
     """A linear (1:1) or coupled servo entry."""
     inverted = item.boolean("inverted", default=False)
     travel = item.number("travel_deg", default=None, lo=0.0, lo_open=True, hi=36000.0)
     if travel is not None and kind is not Transmission.LINEAR:
         raise item.error(f"servo {servo_id}: travel_deg is a linear servo's (its motor travel between the "
                          f"joint's hard stops)", "travel_deg")
-    tpr = int(pick("ticks_per_rev", "integer", fallback=DEFAULT_TICKS_PER_REV, lo=2))  # type: ignore[operator]
-    spool = float(pick("spool_radius_mm", "number", fallback=NOMINAL_SPOOL_MM, lo=0.0, lo_open=True, hi=MAX_ARM_MM))  # type: ignore[operator]
+    tpr = pick.integer("ticks_per_rev", fallback=DEFAULT_TICKS_PER_REV, lo=2)
+    spool = pick.number("spool_radius_mm", fallback=NOMINAL_SPOOL_MM, lo=0.0, lo_open=True, hi=MAX_ARM_MM)
     if item.has("routing"):
         raise item.error(f"servo {servo_id} is {kind.value}: it has no routing (that is a tendon servo's); "
                          f"{'give joints: {joint: weight}' if kind is Transmission.COUPLED else 'drop it'}", "routing")
