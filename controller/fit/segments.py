@@ -134,6 +134,13 @@ class Family:
     def has_shape(self) -> bool:
         return self.q_bounds is not None
 
+    @property
+    def log_q_bounds(self) -> tuple[float, float]:
+        """ln of q's bounds, the space q is searched in (a family with a shape parameter)."""
+        if self.q_bounds is None:
+            raise ValueError(f"the {self.name} family has no shape parameter")
+        return math.log(self.q_bounds[0]), math.log(self.q_bounds[1])
+
     def end_weight(self, q: float) -> float:
         """w(1): the end value is (1 − w(1))·a + w(1)·b."""
         if self.name == "hold":
@@ -294,7 +301,7 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
     def cost(logq: float) -> float:
         return moments.solve(family.w(x.s, math.exp(logq)))[2]
 
-    lo, hi = (math.log(v) for v in family.q_bounds)  # type: ignore[union-attr]
+    lo, hi = family.log_q_bounds
     if family.grid:                           # multimodal (periodic): grid first, ≥ 8 samples a cycle
         xs = [math.log(v) for v in family.grid if v <= max(0.5, x.s.shape[0] / 8.0)]
         costs = [cost(v) for v in xs]
@@ -639,7 +646,7 @@ def _refine(series: _Series, breaks_t: list[float], fits: list[SegmentFit]) -> l
             lo.append(0.0)
             hi.append(1.0)
         if fam.has_shape:
-            qlo, qhi = (math.log(v) for v in fam.q_bounds)  # type: ignore[union-attr]
+            qlo, qhi = fam.log_q_bounds
             x0.append(math.log(f.q))
             lo.append(qlo)
             hi.append(qhi)

@@ -56,6 +56,9 @@ def too_large(value: Any) -> bool:
     return out is not None and abs(out) > MAX_MAGNITUDE
 
 
+Key = str | int     # a YAML mapping's key: a name, or a number (a servo id)
+
+
 class Fields:
     """Reads the fields of one YAML mapping, naming the file and line in every error."""
 
@@ -73,7 +76,7 @@ class Fields:
     def error(self, message: str, key: Any = None) -> UserError:
         return UserError(message, self.source, self.line(key))
 
-    def has(self, key: str) -> bool:
+    def has(self, key: Key) -> bool:
         return key in self.data
 
     def reject_unknown(self, allowed: set[str] | frozenset[str] | tuple[str, ...]) -> None:
@@ -82,14 +85,14 @@ class Fields:
                 names = ", ".join(sorted(allowed))
                 raise self.error(f"unknown field {key!r} in {self.what}; expected one of: {names}", key)
 
-    def raw(self, key: str, default: Any = _MISSING) -> Any:
+    def raw(self, key: Key, default: Any = _MISSING) -> Any:
         if key not in self.data:
             if default is _MISSING:
                 raise self.error(f"missing required field {key!r} in {self.what}")
             return default
         return self.data[key]
 
-    def number(self, key: str, default: Any = _MISSING, lo: float | None = None, hi: float | None = None,
+    def number(self, key: Key, default: Any = _MISSING, lo: float | None = None, hi: float | None = None,
                lo_open: bool = False) -> float:
         value = self.raw(key, default)
         if value is default and key not in self.data:
@@ -109,7 +112,7 @@ class Fields:
             raise self.error(f"{key} must be <= {hi:g}, got {out:g}", key)
         return out
 
-    def integer(self, key: str, default: Any = _MISSING, lo: int | None = None, hi: int | None = None) -> int:
+    def integer(self, key: Key, default: Any = _MISSING, lo: int | None = None, hi: int | None = None) -> int:
         value = self.raw(key, default)
         if value is default and key not in self.data:
             return value
@@ -123,7 +126,7 @@ class Fields:
             raise self.error(f"{key} must be <= {hi}, got {value}", key)
         return value
 
-    def string(self, key: str, default: Any = _MISSING, choices: tuple[str, ...] | None = None) -> str:
+    def string(self, key: Key, default: Any = _MISSING, choices: tuple[str, ...] | None = None) -> str:
         value = self.raw(key, default)
         if value is default and key not in self.data:
             return value
@@ -133,7 +136,7 @@ class Fields:
             raise self.error(f"{key} must be one of {', '.join(choices)}; got {value!r}", key)
         return value
 
-    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+    def boolean(self, key: Key, default: Any = _MISSING) -> bool:
         value = self.raw(key, default)
         if value is default and key not in self.data:
             return value
@@ -141,15 +144,15 @@ class Fields:
             raise self.error(f"{key} must be true or false, got {value!r}", key)
         return value
 
-    def mapping(self, key: str, default: Any = _MISSING, what: str | None = None) -> Fields:
+    def mapping(self, key: Key, default: Any = _MISSING, what: str | None = None) -> Fields:
         value = self.raw(key, default)
         if value is default and key not in self.data:
             return value
         if not isinstance(value, dict):
             raise self.error(f"{key} must be a mapping (key: value pairs)", key)
-        return Fields(value, self.source, what or key)
+        return Fields(value, self.source, what or str(key))
 
-    def sequence(self, key: str, default: Any = _MISSING) -> LineList:
+    def sequence(self, key: Key, default: Any = _MISSING) -> LineList:
         value = self.raw(key, default)
         if value is default and key not in self.data:
             return value

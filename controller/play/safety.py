@@ -84,7 +84,7 @@ class SafetyConfig:
             for key in per.data:
                 if isinstance(key, bool) or not isinstance(key, int):
                     raise per.error(f"load_thresholds key {key!r} must be a servo id", key)
-                thresholds[key] = per.number(key, lo=0.0, lo_open=True)  # type: ignore[arg-type]
+                thresholds[key] = per.number(key, lo=0.0, lo_open=True)
         rest = list(d.rest_pose)
         if f.has("rest_pose"):
             value = f.raw("rest_pose")

@@ -132,7 +132,8 @@ class SessionSource:
         self.last_t: float | None = None
         self.paused = False
         self.pause_started: float | None = None
-        self.cmd: list[float] | None = None
+        self.cmd: list[float] = []            # the posture commanded now (filled by the first target())
+        self.started = False
         self.steps: list[Step] = []
         self.step_i = 0
         self.step_t0 = 0.0
@@ -193,7 +194,8 @@ class SessionSource:
         dt = 0.0 if self.last_t is None else max(0.0, t - self.last_t)
         self.last_t = t
         self.tick_dt = dt if not self.paused else 0.0
-        if self.cmd is None:
+        if not self.started:
+            self.started = True
             self._start()
         for request in self.controls.take():
             self._control(request)
@@ -210,7 +212,7 @@ class SessionSource:
         if self.status is not None and t >= self.next_status_t:
             self.next_status_t = t + self.status_period_s
             self.status(self.progress())
-        return list(self.cmd)  # type: ignore[arg-type]
+        return list(self.cmd)
 
     # -- steps ----------------------------------------------------------------------------------
     def _start(self) -> None:
@@ -235,7 +237,7 @@ class SessionSource:
     def _begin_step(self, i: int) -> None:
         self.step_i = i
         self.step_t0 = self.session_s
-        self.step_from = list(self.cmd)  # type: ignore[arg-type]
+        self.step_from = list(self.cmd)
         if i >= len(self.steps):
             self.step_dur = 0.0
             return

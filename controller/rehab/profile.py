@@ -25,7 +25,7 @@ from pathlib import Path
 
 from controller.errors import UserError
 from controller.formats import yamlio
-from controller.formats.fields import Fields
+from controller.formats.fields import Fields, Key
 from controller.formats.safe_read import read_bytes
 from controller.formats.yamlio import load_file
 from controller.rehab.romspec import RomSpec, SpeedSpec, read_max_speed, read_rom
@@ -84,7 +84,7 @@ def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(read_bytes(path, yamlio.MAX_FILE_BYTES)).hexdigest()
 
 
-def _load_fraction(fields: Fields, key: str) -> float:
+def _load_fraction(fields: Fields, key: Key) -> float:
     raw = fields.raw(key)
     value = parse_fraction(raw)
     if value is None or not 0.0 < value <= 1.0:
@@ -104,8 +104,8 @@ def _read_reversal(fields: Fields) -> ReversalPolicy:
         for key in ids:
             if not 0 <= key <= 252:
                 raise servos.error(f"servo id must be 0..252, got {key}", key)
-            policy.by_servo[key] = Threshold(_load_fraction(servos, key), servos.line(key), str(key))  # type: ignore[arg-type]
-        for channel, entry in read_joint_map(servos, _load_fraction, skip=ids).items():  # type: ignore[arg-type]
+            policy.by_servo[key] = Threshold(_load_fraction(servos, key), servos.line(key), str(key))
+        for channel, entry in read_joint_map(servos, _load_fraction, skip=ids).items():
             policy.by_channel[channel] = Threshold(entry.value, entry.line, entry.key)
     policy.hold_s = read_duration(fields, "hold", DEFAULT_REVERSAL_HOLD_S, hi=59.0)
     policy.reduce_to = read_fraction(fields, "reduce_to", DEFAULT_REDUCE_TO, lo=0.0, hi=1.0, lo_open=True)

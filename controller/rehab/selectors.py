@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from controller.formats.fields import Fields
+from controller.formats.fields import Fields, Key
 from controller.names import CHANNELS, FINGERS, joints_of
 
 T = TypeVar("T")
@@ -63,7 +63,7 @@ def selector_help(key: str) -> str:
 
 
 def read_joint_map(fields: Fields, parse: Callable[[Fields, str], T],
-                   skip: tuple[str, ...] = ()) -> dict[str, Selected[T]]:
+                   skip: tuple[Key, ...] = ()) -> dict[str, Selected[T]]:
     """Resolve every selector key of ``fields`` (except ``skip``) into one value per channel it selects."""
     chosen: dict[str, tuple[int, Selected[T]]] = {}
     for key in fields.data:

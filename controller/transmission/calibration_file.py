@@ -107,7 +107,7 @@ def parse_calibration(data: object, source: str, expected_ids: Sequence[int] | N
     for key in servos_f.data:
         if isinstance(key, bool) or not isinstance(key, int):
             raise servos_f.error(f"servo key {key!r} must be an integer servo id", key)
-        entry = servos_f.mapping(key, what=f"calibration of servo {key}")  # type: ignore[arg-type]
+        entry = servos_f.mapping(key, what=f"calibration of servo {key}")
         entry.reject_unknown(_SERVO_FIELDS + _OPTIONAL_FIELDS)
         values = {name: entry.integer(name, lo=-TICK_BOUND, hi=TICK_BOUND) for name in _SERVO_FIELDS}
         ratio = entry.number("ratio_rad_per_deg", default=None, lo=0.0, lo_open=True)
