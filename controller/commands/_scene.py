@@ -56,8 +56,8 @@ class HandScene:
                 continue                    # draw the visual geoms and the objects
             size = {"capsule": 2, "box": 3, "cylinder": 2, "sphere": 1}[kind]
             self.geom_ids.append(g)
-            self.geoms.append(Geom(name, kind, tuple(float(x) for x in m.geom_size[g][:size]),
-                                   tuple(float(x) for x in m.geom_rgba[g])))  # type: ignore[arg-type]
+            r, gr, b, a = (float(x) for x in m.geom_rgba[g])
+            self.geoms.append(Geom(name, kind, tuple(float(x) for x in m.geom_size[g][:size]), (r, gr, b, a)))
         self._quat = np.zeros(4)
 
     def pose(self, theta_deg: Sequence[float]) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -47,6 +47,7 @@ def matplotlib_frames(scene: HandScene, angles: Sequence[Sequence[float]], width
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     dpi = 100
     fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -72,8 +73,10 @@ def matplotlib_frames(scene: HandScene, angles: Sequence[Sequence[float]], width
             ax.set_box_aspect((1, 1, 1.1))
             ax.view_init(elev=15, azim=-60)
             ax.set_axis_off()
-            fig.canvas.draw()
-            yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
+            canvas = fig.canvas
+            assert isinstance(canvas, FigureCanvasAgg), "the video frames are drawn with matplotlib's Agg"
+            canvas.draw()
+            yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
     finally:
         plt.close(fig)
 

@@ -264,7 +264,8 @@ def _parse_finger(finger: str, f: Fields) -> FingerSpec:
                        f"length_mm; give length_mm or make it kind: linear", first)
     length = f.number("length_mm", lo=0.0, lo_open=True, hi=MAX_LENGTH_MM) if f.has("length_mm") else 0.0
     s = f.number("s_mm", default=DEFAULT_S_OVER_L * length, lo=0.0, lo_open=True, hi=MAX_LENGTH_MM) if length else 0.0
-    bone_ratio = tuple(_positive_list(f, "bone_ratio", 3, DEFAULT_BONE_RATIO))
+    r0, r1, r2 = _positive_list(f, "bone_ratio", 3, DEFAULT_BONE_RATIO)
+    bone_ratio = (r0, r1, r2)
     attach: list[tuple[float, float]] = list(DEFAULT_ATTACH_RATIO)
     if f.has("attach_ratio"):
         af = f.mapping("attach_ratio", what=f"{finger} attach_ratio")
@@ -274,7 +275,7 @@ def _parse_finger(finger: str, f: Fields) -> FingerSpec:
                 p, q = _positive_list(af, joint, 2, attach[i])
                 attach[i] = (p, q)
     total = sum(bone_ratio)
-    bones = tuple(length * r / total for r in bone_ratio)
+    bones = (length * r0 / total, length * r1 / total, length * r2 / total)
     # attachment distances: the tendon of joint k runs from the bone before it to the bone after it
     prox_mm = bones[0] * attach[0][0] / sum(attach[0])        # Mm: on the first bone, from the mcp
     a_b = (
@@ -301,7 +302,7 @@ def _parse_finger(finger: str, f: Fields) -> FingerSpec:
         else:
             joints.append(_parse_passive(finger, joint, sub, jf))
     joints = [_with_default_rule(j, jf) for j in joints]
-    return FingerSpec(finger, length, s, bone_ratio, tuple(attach), bones, tuple(joints))  # type: ignore[arg-type]
+    return FingerSpec(finger, length, s, bone_ratio, tuple(attach), bones, tuple(joints))
 
 
 def _kind_of(finger: str, joint: str, jf: Fields, has_length: bool) -> JointKind:

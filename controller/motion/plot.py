@@ -257,8 +257,8 @@ def _stick_row(fig: Figure, grid: GridSpec, rendered: Rendered, hand: HandModel,
         row = int(np.argmin(np.abs(t - when)))
         for f in reversed(FINGERS):                     # little at the back, thumb in front
             _, bones = geometry[f]
-            angles = tuple(float(rendered.theta[row, CHANNEL_INDEX[f"{f}.{j}"]]) for j in joints_of(f))
-            _draw_finger(ax, f, bones, angles, scale, f in fingers)
+            a0, a1, a2 = (float(rendered.theta[row, CHANNEL_INDEX[f"{f}.{j}"]]) for j in joints_of(f))
+            _draw_finger(ax, f, bones, (a0, a1, a2), scale, f in fingers)
         ax.set_xlim(-0.55 * scale, 1.1 * scale)
         ax.set_ylim(-0.95 * scale, 0.75 * scale)
         ax.set_aspect("equal")
@@ -269,12 +269,12 @@ def _stick_row(fig: Figure, grid: GridSpec, rendered: Rendered, hand: HandModel,
             ax.set_ylabel("side view, palm down\n(thumb front, little back)", fontsize=8)
 
 
-def _draw_finger(ax: Axes, finger: str, bones: tuple[float, float, float], angles: tuple[float, ...],
+def _draw_finger(ax: Axes, finger: str, bones: tuple[float, float, float], angles: tuple[float, float, float],
                  scale: float, moving: bool) -> None:
     """One side-view finger from its knuckle (with a grey palm line to it); a still finger drawn faint."""
     bx, by = KNUCKLES[finger]
     # shift the finger to its base (element-wise: finger_points is an array)
-    pts = np.add(finger_points(bones, angles), (bx * scale, by * scale))  # type: ignore[arg-type]
+    pts = np.add(finger_points(bones, angles), (bx * scale, by * scale))
     ax.plot([-0.5 * scale, bx * scale], [by * scale, by * scale], color="0.8", linewidth=3,
             solid_capstyle="round", zorder=1)
     ax.plot(pts[:, 0], pts[:, 1], color=FINGER_COLOURS[finger], linewidth=2.4 if moving else 1.4,

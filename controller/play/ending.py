@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from enum import Enum
 from types import FrameType
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from controller.errors import EXIT_BUS_FAULT, EXIT_INVALID, EXIT_OK, BusFault
 
@@ -107,7 +107,7 @@ class SignalEndings:
         self.installed = False
         self._mode = _Mode.RAISE
         self._listener: Callable[[Ending], None] | None = None
-        self._old: dict[int, object] = {}
+        self._old: dict[int, Callable[[int, FrameType | None], Any] | int | None] = {}
         self._tty_fds: tuple[int, ...] = ()
 
     # -- installing ----------------------------------------------------------------------------
@@ -122,7 +122,7 @@ class SignalEndings:
 
     def restore(self) -> None:
         for sig, old in self._old.items():
-            signal.signal(sig, old)  # type: ignore[arg-type]
+            signal.signal(sig, old)
         self._old.clear()
         self.installed = False
 

@@ -61,12 +61,12 @@ class Pipeline:
     def step(self, t: float, landmarks: list[list[float]] | np.ndarray | None, left: bool = False,
              score: float = 1.0) -> list[float] | None:
         """The command (degrees, the hand's channels, feasible) for one frame, or None if it is not used."""
-        if not self.accepts(landmarks, score):
+        if not self.accepts(landmarks, score) or landmarks is None:
             return None
         if self.last_valid_t is not None and t - self.last_valid_t > self.hold_s:
             self.filter.reset()
         self.last_valid_t = t
-        human = self.filter.step(t, joint_angles_tick(landmarks, left))  # type: ignore[arg-type]
+        human = self.filter.step(t, joint_angles_tick(landmarks, left))
         return self.feasible(self.retarget.apply_tick(human))
 
     def feasible(self, theta: list[float]) -> list[float]:

@@ -232,10 +232,10 @@ def fit_scales(open_angles: np.ndarray, fist_angles: np.ndarray, retarget: Retar
     out_open: dict[str, float] = {}
     out_fist: dict[str, float] = {}
     for i, c in enumerate(retarget.channels):
-        if not is_flex[i]:
+        if not is_flex[i] or c.source is None:
             skipped[c.channel] = "not a flexion joint seen by the camera"
             continue
-        src = ANGLE_INDEX[c.source]  # type: ignore[index]
+        src = ANGLE_INDEX[c.source]
         a, b = float(h_open[src]), float(h_fist[src])
         out_open[c.channel], out_fist[c.channel] = a, b
         if not (math.isfinite(a) and math.isfinite(b)):
