@@ -30,9 +30,10 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
-from controller.bus.base import Bus, BusError, PortVanished, Unsupported
+from controller.bus.base import Bus, BusError, PortVanished, ServoState, Unsupported
+from controller.bus.tables import OperatingMode
 from controller.play.ending import critical
 from controller.transmission.calibration_file import Calibration, ServoCalibration
 from controller.transmission.mapping import ServoSpec, TendonMapping
@@ -147,7 +148,7 @@ class BusSession:
         self.bus.set_torque_limit({sid: 1.0 for sid in ids})
 
     # -- setup and teardown --------------------------------------------------------------------------
-    def _force_mode(self, ids: Sequence[int], mode: Any) -> bool:
+    def _force_mode(self, ids: Sequence[int], mode: OperatingMode) -> bool:
         """Current-based position where the servos have it; else position mode with a torque limit."""
         try:
             self.bus.set_operating_mode(ids, mode)
@@ -157,7 +158,7 @@ class BusSession:
                                                   f"with a torque limit"))
             return False
 
-    def _restore(self, ids: Sequence[int], mode_set: bool, position_mode: Any) -> None:
+    def _restore(self, ids: Sequence[int], mode_set: bool, position_mode: OperatingMode) -> None:
         """Every servo limp, back in position mode with its full force limit, then read back."""
         everyone = list(self.mapping.ids)
         try:
@@ -177,7 +178,7 @@ class BusSession:
         if self.restore_problem is not None:
             self.reporter.event(CalEvent("problem", self.restore_problem))
 
-    def _restore_each(self, ids: Sequence[int], position_mode: Any) -> None:
+    def _restore_each(self, ids: Sequence[int], position_mode: OperatingMode) -> None:
         """After a failed restore: each servo on its own, so one off the bus does not keep the others
         torqued or in current-based mode."""
         for sid in self.mapping.ids:
@@ -191,7 +192,7 @@ class BusSession:
             except BusError:
                 continue   # this servo is not answering: the next one
 
-    def _check_restored(self, everyone: list[int], ids: Sequence[int], position_mode: Any) -> str | None:
+    def _check_restored(self, everyone: list[int], ids: Sequence[int], position_mode: OperatingMode) -> str | None:
         """None if every servo reads back limp and every switched one in position mode."""
         torqued = [sid for sid, on in self.bus.torque_enabled(everyone).items() if on]
         if torqued:
@@ -234,8 +235,6 @@ class AutoCalibrator(BusSession):
         self.clock = clock
 
     def run(self, ids: Sequence[int] | None = None) -> list[ServoOutcome]:
-        from controller.bus.tables import OperatingMode
-
         ids = list(ids) if ids is not None else list(self.mapping.ids)
         specs = {s.id: s for s in self.mapping.specs}
         self.restored, self.restore_problem = False, None
@@ -351,7 +350,7 @@ class AutoCalibrator(BusSession):
                             cal, {"start": s.start, "pushed": pushed[0], "released": released[0], "stop": stop,
                                   "travel": travel, "expected_flex": flex})
 
-    def _state(self, sid: int) -> Any:
+    def _state(self, sid: int) -> ServoState:
         """One servo's state, retried a few times (a single lost reply must not spoil a calibration)."""
         for attempt in range(self.options.read_attempts):
             try:

@@ -47,12 +47,18 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from controller.extras import missing_extra
 from controller.motion.curves import SHAPES, EndpointShape
+
+if TYPE_CHECKING:
+    from controller.fit.recording import Recording
+    from controller.model.hand import HandModel
+    from controller.model.kinematics import Kinematics
+    from controller.model.linear import MixedKinematics
 
 EPS_FLOOR_U = 0.05                    # denominator floor of eq. (9) on u (see module docstring)
 DEFAULT_TOLERANCE_DEG = 0.5           # mean joint-angle error per segment
@@ -811,7 +817,7 @@ class RecordingFit:
         return lines
 
 
-def channel_theta_of_u(kinematics: Any, index: int, u0: np.ndarray) -> ThetaOfU:
+def channel_theta_of_u(kinematics: Kinematics | MixedKinematics, index: int, u0: np.ndarray) -> ThetaOfU:
     """The exact u → θ map of one channel (``kinematics.theta_deg`` works on all 15 at once)."""
     base = np.asarray(u0, dtype=float)
 
@@ -824,7 +830,7 @@ def channel_theta_of_u(kinematics: Any, index: int, u0: np.ndarray) -> ThetaOfU:
     return theta_of_u
 
 
-def measured(recording: Any, hand: Any) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+def measured(recording: Recording, hand: HandModel) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
     """(θ clipped to the hand's range, u through the exact inverse kinematics, clipped counts).
 
     Both arrays are (N, channels) in the hand's order; channels the recording lacks are the open hand
@@ -844,7 +850,7 @@ def measured(recording: Any, hand: Any) -> tuple[np.ndarray, np.ndarray, dict[st
     return theta, np.asarray(hand.kinematics.u_from_theta(theta), dtype=float), clipped
 
 
-def fit_recording(recording: Any, hand: Any, tolerance_deg: float = DEFAULT_TOLERANCE_DEG) -> RecordingFit:
+def fit_recording(recording: Recording, hand: HandModel, tolerance_deg: float = DEFAULT_TOLERANCE_DEG) -> RecordingFit:
     """Fit every channel of a recording (``controller.fit.recording.Recording``) on ``hand``; linear
     joints fit in their own u (docs/hands.md), like the chord joints."""
     start = time.perf_counter()
@@ -865,7 +871,7 @@ def fit_recording(recording: Any, hand: Any, tolerance_deg: float = DEFAULT_TOLE
                         clipped, time.perf_counter() - start, tuple(getattr(hand, "actuated", ())))
 
 
-def channel_index(hand: Any) -> dict[str, int]:
+def channel_index(hand: HandModel) -> dict[str, int]:
     """Channel → column of the hand's θ/u arrays (the default hand's 15 when it names none)."""
     from controller.names import CHANNEL_INDEX
 

@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from controller.fit.segments import FAMILIES, RecordingFit, channel_index, epsilon
 from controller.model.posture import UNCLASSIFIED, classify_hand
 from controller.names import CHANNELS, FINGERS
+
+if TYPE_CHECKING:
+    from controller.fit.recording import Recording
+    from controller.model.hand import HandModel
 
 
 @dataclass
@@ -105,7 +109,7 @@ def _yaml_string(text: str) -> str:
     return f'"{escaped}"'
 
 
-def render_check(text: str, source: str, fit: RecordingFit, recording: Any, hand: Any) -> RenderCheck:
+def render_check(text: str, source: str, fit: RecordingFit, recording: Recording, hand: HandModel) -> RenderCheck:
     """Load the written gesture through the real loader and pose pipeline and compare it with the
     recording at the recording's own sample times."""
     from controller.formats.yamlio import loads
@@ -127,8 +131,8 @@ def render_check(text: str, source: str, fit: RecordingFit, recording: Any, hand
         max_abs[channel] = float(np.max(np.abs(theta[:, i] - measured)))
         eps[channel] = epsilon(fit.u[channel], rendered_u[:, i])
     final_theta, _ = pose.theta_deg_tick(gesture.sample(gesture.duration))
-    channels = tuple(getattr(hand, "channels", ()) or CHANNELS)
-    return RenderCheck(max_abs, eps, classify_hand(final_theta, hand.theta_max_deg, channels))
+    channels = hand.channels or CHANNELS
+    return RenderCheck(max_abs, eps, classify_hand(final_theta, hand.theta_max_deg.tolist(), channels))
 
 
 def default_name(out_path: str) -> str:

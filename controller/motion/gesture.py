@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from controller.errors import UserError
 from controller.formats.fields import Fields, to_number
@@ -105,11 +106,11 @@ class Gesture:
                 out[i] = track.at(local)
         return out
 
-    def sample_many(self, ts: Any) -> np.ndarray:
+    def sample_many(self, ts: ArrayLike) -> np.ndarray:
         """``(N, channels)`` array; row ``k`` equals ``sample(ts[k])``."""
         return np.ascontiguousarray(self.sample_rows(ts).T)
 
-    def sample_rows(self, ts: Any) -> np.ndarray:
+    def sample_rows(self, ts: ArrayLike) -> np.ndarray:
         """``(channels, N)`` array, one row per channel (the render's layout); column ``k`` equals ``sample(ts[k])``."""
         local = np.asarray(ts, dtype=float).reshape(-1) * self.speed
         out = np.empty((len(self.channels), local.shape[0]))

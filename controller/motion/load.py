@@ -11,6 +11,7 @@ import os
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from controller.errors import UserError
 from controller.formats.yamlio import load_file
@@ -35,9 +36,9 @@ class Motion(Protocol):
 
     def sample(self, t: float) -> list[float]: ...
 
-    def sample_many(self, ts: Any) -> np.ndarray: ...
+    def sample_many(self, ts: ArrayLike) -> np.ndarray: ...
 
-    def sample_rows(self, ts: Any) -> np.ndarray: ...
+    def sample_rows(self, ts: ArrayLike) -> np.ndarray: ...
 
 
 def is_sequence_data(data: Any) -> bool:

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from controller.errors import UserError
 from controller.formats.fields import Fields
@@ -127,7 +128,7 @@ class SequenceMotion:
         part, local = self._part(t)
         return part.theta_at(local)
 
-    def theta_many(self, ts: Any) -> np.ndarray:
+    def theta_many(self, ts: ArrayLike) -> np.ndarray:
         ts = np.asarray(ts, dtype=float).reshape(-1)
         out = np.empty((ts.shape[0], len(self.channels)))
         idx = np.clip(np.searchsorted(self._starts_arr, ts, side="right") - 1, 0, len(self.parts) - 1)
@@ -141,10 +142,10 @@ class SequenceMotion:
         """u of every channel at time ``t`` (exact inverse of the planned angles)."""
         return list(self.kinematics.u_from_theta_tick(self.theta_at(t)))
 
-    def sample_many(self, ts: Any) -> np.ndarray:
+    def sample_many(self, ts: ArrayLike) -> np.ndarray:
         return np.asarray(self.kinematics.u_from_theta(self.theta_many(ts)), dtype=float)
 
-    def sample_rows(self, ts: Any) -> np.ndarray:
+    def sample_rows(self, ts: ArrayLike) -> np.ndarray:
         """``sample_many`` as ``(channels, N)`` rows (the render's layout)."""
         return self.kinematics.u_from_theta_rows(self.theta_many(ts).T)
 
