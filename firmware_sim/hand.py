@@ -33,7 +33,7 @@ pair). Passive joints carry no tendon and are not simulated.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -644,23 +644,45 @@ def _linear_tendon(entry: Any, defaults: Any, sid: int, joints: dict[str, Joint]
                              f"simulated", source, line)
     j = joints[channel]
     travel = entry.get("travel_deg")
-    ratio_deg = cal.get("ratio_rad_per_deg")
-    if isinstance(travel, (int, float)) and not isinstance(travel, bool) and travel > 0 and len(dist) == 1:
-        ratio_deg = travel * DEG / ((j.hi - j.lo) / DEG)   # the hand's own travel, whatever the calibration says
-    elif ratio_deg is None:
-        span_ticks = cal["max_ticks"] - cal["min_ticks"]
-        tpr = _num(entry, "ticks_per_rev", source, f"servo {sid}",
-                   _num(defaults, "ticks_per_rev", source, "servos.defaults", 4096.0))
-        ratio_deg = span_ticks * (2 * math.pi / tpr) / ((j.hi - j.lo) / DEG)
-    ratio = ratio_deg / DEG                       # motor rad per joint rad
-    first = dist[channel]
-    norm = sum((w / first) ** 2 for w in dist.values())
+    if isinstance(travel, bool) or not isinstance(travel, (int, float)) or travel <= 0:
+        travel = None
+    span = cal["max_ticks"] - cal["min_ticks"] if "min_ticks" in cal and "max_ticks" in cal else None
+    tpr = _num(entry, "ticks_per_rev", source, f"servo {sid}",
+               _num(defaults, "ticks_per_rev", source, "servos.defaults", 4096.0))
+    try:
+        ratio = link_ratio((j.hi - j.lo) / DEG, len(dist) == 1, travel, cal.get("ratio_rad_per_deg"), span, tpr)
+    except ValueError as err:
+        raise SimConfigError(f"servo {sid}: {err}", source, line) from None
     direction = -1 if entry.get("inverted", False) else 1
     model = entry.get("model", defaults.get("model"))
-    routing = {j: spool * ratio * (w / first) / norm for j, w in dist.items()}
+    routing = link_arms_mm(spool, dist, channel, ratio)
     return Tendon(sid, channel, routing, spool, direction, float(cal["zero_ticks"]),
                   str(model) if model else None, line or 0, cal.get("min_ticks"), cal.get("max_ticks"),
                   two_way=len(dist) == 1)
+
+
+def link_ratio(range_deg: float, one_joint: bool, travel_deg: float | None, ratio_rad_per_deg: float | None,
+               span_ticks: float | None, ticks_per_rev: float) -> float:
+    """A 1:1 or coupled servo's motor radians per joint radian, as the plant simulates it: a 1:1 servo's
+    ``travel_deg`` over its joint's range (the hand's own travel, whatever the calibration says), else
+    the calibration's ratio, else its calibrated ticks over the range. ValueError if it has none."""
+    if travel_deg is not None and one_joint:
+        ratio_deg = travel_deg * DEG / range_deg
+    elif ratio_rad_per_deg is not None:
+        ratio_deg = ratio_rad_per_deg
+    elif span_ticks is not None:
+        ratio_deg = span_ticks * (2 * math.pi / ticks_per_rev) / range_deg
+    else:
+        raise ValueError("a linear servo's calibration needs ratio_rad_per_deg or min_ticks and max_ticks")
+    return ratio_deg / DEG
+
+
+def link_arms_mm(spool_mm: float, weights: Mapping[str, float], channel: str, ratio: float) -> dict[str, float]:
+    """The moment arms (mm/rad) of a 1:1 or coupled servo's link on its spool: ``channel`` turns 1/ratio
+    rad per motor rad, the other joints in their weights' proportion (module docstring)."""
+    first = weights[channel]
+    norm = sum((w / first) ** 2 for w in weights.values())
+    return {joint: spool_mm * ratio * (w / first) / norm for joint, w in weights.items()}
 
 
 def _fraction(value: Any) -> float | None:

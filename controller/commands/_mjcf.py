@@ -15,7 +15,7 @@ from controller.bus.tables import default_registry
 from controller.errors import UserError
 from controller.model.hand import JointKind
 from controller.play.config import PlaySetup
-from firmware_sim.hand import DEFAULTS
+from firmware_sim.hand import DEFAULTS, link_arms_mm, link_ratio
 from firmware_sim.mjcf import (
     WRIST,
     FingerDesc,
@@ -74,15 +74,9 @@ def _arms_mm(setup: PlaySetup, spec: Any, cal: Any) -> list[tuple[str, float]]:
     if spec.transmission is Transmission.TENDON:
         return list(spec.routing)
     j = setup.hand.joints[spec.channel]
-    ratio_deg = cal.ratio_rad_per_deg
-    if spec.travel_deg is not None and len(spec.routing) == 1:    # the hand's own travel over the range
-        ratio_deg = spec.travel_deg * DEG / (j.max_deg - j.min_deg)
-    elif ratio_deg is None:
-        ratio_deg = (cal.max_ticks - cal.min_ticks) * (2.0 * math.pi / spec.ticks_per_rev) / (j.max_deg - j.min_deg)
-    ratio = ratio_deg / DEG                     # motor rad per joint rad
-    first = spec.routing[0][1]
-    norm = sum((w / first) ** 2 for _, w in spec.routing)
-    return [(ch, spec.pulley_radius_mm * ratio * (w / first) / norm) for ch, w in spec.routing]
+    ratio = link_ratio(j.max_deg - j.min_deg, len(spec.routing) == 1, spec.travel_deg, cal.ratio_rad_per_deg,
+                       cal.max_ticks - cal.min_ticks, spec.ticks_per_rev)
+    return list(link_arms_mm(spec.pulley_radius_mm, dict(spec.routing), spec.channel, ratio).items())
 
 
 def describe_hand(hand: Any, servos: tuple[ServoDesc, ...] = (), side: Side = Side.RIGHT,

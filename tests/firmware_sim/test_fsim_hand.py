@@ -195,3 +195,18 @@ def test_bad_hand_files_name_file_and_line(tmp_path: Path) -> None:
     with pytest.raises(SimConfigError) as info:
         load_hand_sim(bad)
     assert info.value.line == 7 and "unknown joint 'index.pop'" in str(info.value)
+
+
+def test_a_linear_servo_without_a_ratio_travel_or_limits_says_so(tmp_path: Path) -> None:
+    (tmp_path / "cal.yaml").write_text("format: 1\nservos:\n  1: {zero_ticks: 100}\n")
+    bad = tmp_path / "hand.yaml"
+    bad.write_text("fingers:\n  wrist:\n    joints:\n      flex: {kind: linear, min_deg: -60, max_deg: 40}\n"
+                   "calibration: cal.yaml\n"
+                   "servos:\n  list:\n    - {id: 1, channel: wrist.flex, transmission: linear}\n")
+    with pytest.raises(SimConfigError) as info:
+        load_hand_sim(bad)
+    assert info.value.line == 8
+    assert "servo 1: a linear servo's calibration needs ratio_rad_per_deg or min_ticks and max_ticks" in str(info.value)
+    (tmp_path / "cal.yaml").write_text("format: 1\nservos:\n  1: {zero_ticks: 100, min_ticks: 0, max_ticks: 1000}\n")
+    arm = load_hand_sim(bad).tendons[0].routing["wrist.flex"]   # the calibrated span over the range: 8 mm spool
+    assert arm == pytest.approx(8.0 * 1000 * (2 * math.pi / 4096) / math.radians(100))
