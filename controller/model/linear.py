@@ -111,16 +111,16 @@ class MixedKinematics:
         lin = [j for j in joints if isinstance(j, LinearGeometry)]
         self._inner = Kinematics(chord) if chord else None
         self._lin_geo = tuple(lin)
-        row = lambda v: np.array(v, dtype=float)  # noqa: E731
-        self._u0 = row([j.u0 for j in lin])
-        self._n = row([j.neutral_deg for j in lin])
-        self._lo = row([j.theta_min_deg for j in lin])
-        self._hi = row([j.theta_max_deg for j in lin])
+        col = lambda v: np.array(v, dtype=float)[:, None]  # noqa: E731  (k, 1): broadcasts along time
+        self._u0 = col([j.u0 for j in lin])
+        self._n = col([j.neutral_deg for j in lin])
+        self._lo = col([j.theta_min_deg for j in lin])
+        self._hi = col([j.theta_max_deg for j in lin])
         # slopes per side (0 where the neutral sits at that end: the side is constant)
-        self._up = row([j.up for j in lin])
-        self._down = row([j.down for j in lin])
-        self._inv_up = row([j.inv_up for j in lin])
-        self._inv_down = row([j.inv_down for j in lin])
+        self._up = col([j.up for j in lin])
+        self._down = col([j.down for j in lin])
+        self._inv_up = col([j.inv_up for j in lin])
+        self._inv_down = col([j.inv_down for j in lin])
         consts = [(j.u0, j.neutral_deg, j.theta_min_deg, j.theta_max_deg) for j in lin]
         self._tick = tuple((i, *c, j.up, j.down) for i, c, j in zip(self._lin, consts, lin, strict=False))
         self._tick_inv = tuple((i, *c, j.inv_up, j.inv_down) for i, c, j in zip(self._lin, consts, lin, strict=False))
@@ -129,13 +129,13 @@ class MixedKinematics:
     # -- vectorized ---------------------------------------------------------------------------
     def theta_deg(self, u: np.ndarray | Sequence[float]) -> np.ndarray:
         """u (..., channels) → θ in degrees (..., channels)."""
-        arr = self._check(u, "u")
+        arr = self._shaped(u)
         rows = arr.reshape(-1, arr.shape[-1]).T
         return np.ascontiguousarray(self.theta_deg_rows(rows).T).reshape(arr.shape)
 
     def u_from_theta(self, theta_deg: np.ndarray | Sequence[float]) -> np.ndarray:
         """θ in degrees (..., channels) → u (..., channels); the exact inverse of ``theta_deg``."""
-        arr = self._check(theta_deg, "theta")
+        arr = self._shaped(theta_deg)
         rows = arr.reshape(-1, arr.shape[-1]).T
         return np.ascontiguousarray(self.u_from_theta_rows(rows).T).reshape(arr.shape)
 
@@ -147,9 +147,9 @@ class MixedKinematics:
             out[list(self._chord)] = self._inner.theta_deg_rows(rows[list(self._chord)])
         if self._lin:
             x = np.clip(rows[list(self._lin)], 0.0, 1.0)
-            u0, n, lo, hi = (c[:, None] for c in (self._u0, self._n, self._lo, self._hi))
-            up = n + (x - u0) * self._up[:, None]
-            down = n - (u0 - x) * self._down[:, None]
+            u0, n, lo, hi = self._u0, self._n, self._lo, self._hi
+            up = n + (x - u0) * self._up
+            down = n - (u0 - x) * self._down
             th = np.where(x >= u0, up, down)
             th = np.where(x >= 1.0, hi, np.where(x <= 0.0, lo, th))
             out[list(self._lin)] = np.clip(th, lo, hi)
@@ -162,10 +162,10 @@ class MixedKinematics:
         if self._inner is not None:
             out[list(self._chord)] = self._inner.u_from_theta_rows(rows[list(self._chord)])
         if self._lin:
-            u0, n, lo, hi = (c[:, None] for c in (self._u0, self._n, self._lo, self._hi))
+            u0, n, lo, hi = self._u0, self._n, self._lo, self._hi
             x = np.clip(rows[list(self._lin)], lo, hi)
-            up = u0 + (x - n) * self._inv_up[:, None]
-            down = u0 - (n - x) * self._inv_down[:, None]
+            up = u0 + (x - n) * self._inv_up
+            down = u0 - (n - x) * self._inv_down
             u = np.where(x >= n, up, down)
             top = np.where(n >= hi, u0, 1.0)
             bottom = np.where(n <= lo, u0, 0.0)
@@ -181,12 +181,11 @@ class MixedKinematics:
             raise ValueError(f"{what} contains NaN")
         return rows
 
-    def _check(self, values: np.ndarray | Sequence[float], what: str) -> np.ndarray:
+    def _shaped(self, values: np.ndarray | Sequence[float]) -> np.ndarray:
+        """``values`` as a (..., channels) float array (the rows path checks for NaN)."""
         arr = np.asarray(values, dtype=float)
         if arr.ndim == 0 or arr.shape[-1] != len(self.joints):
             raise ValueError(f"expected an array of shape (..., {len(self.joints)}), got {arr.shape}")
-        if np.isnan(arr).any():
-            raise ValueError(f"{what} contains NaN")
         return arr
 
     # -- scalar tick path ---------------------------------------------------------------------
