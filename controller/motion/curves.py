@@ -538,22 +538,18 @@ class Keyframes(Segment):
         self._ys = np.array(self.ys)
         self._ms = np.array(self.ms)
         self._hs = np.diff(self._xs)
-        # per interval (x0, h, y0, y1, h·m0, h·m1): the scalar path's _hermite, its products made once
+        # per interval (x0, h, y0, y1, m0, m1), what the scalar path's _hermite takes
         xs_, ys_, ms_ = self.xs, self.ys, self.ms
-        self._pieces = [(xs_[i], h, ys_[i], ys_[i + 1], h * ms_[i], h * ms_[i + 1])
-                        for i in range(len(xs_) - 1) for h in (xs_[i + 1] - xs_[i],)]
+        self._pieces = [(xs_[i], xs_[i + 1] - xs_[i], ys_[i], ys_[i + 1], ms_[i], ms_[i + 1])
+                        for i in range(len(xs_) - 1)]
 
     def raw(self, t: float) -> float:
         if t <= 0.0:
             return self.ys[0]
         if t >= self.duration:
             return self.ys[-1]
-        x0, h, y0, y1, hm0, hm1 = self._pieces[bisect_right(self.xs, t) - 1]
-        s = (t - x0) / h
-        s2 = s * s
-        r = 1.0 - s
-        r2 = r * r
-        return y0 * ((1.0 + 2.0 * s) * r2) + hm0 * (s * r2) + y1 * (s2 * (3.0 - 2.0 * s)) - hm1 * (s2 * r)
+        x0, h, y0, y1, m0, m1 = self._pieces[bisect_right(self.xs, t) - 1]
+        return _hermite((t - x0) / h, h, y0, y1, m0, m1)
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         xs = self._xs
