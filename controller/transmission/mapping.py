@@ -445,11 +445,12 @@ class TendonMapping:
         # every servo 1:1 (ORCA): one comprehension with LinearServo's arithmetic inlined
         # ((q_hi − θ)·r for an inverted servo is (θ − q_hi)·(−r) to the bit: one form for both)
         self._fast = None
+        self._fast_truncates = False          # every 1:1 servo truncates (ORCA's client): no rounding choice
         if all(lin is not None and len(lin.coeffs) == 1 for lin in self._linear):
             self._fast = tuple((lin.coeffs[0][0], lin.q_hi if lin.inverted else lin.q_lo,
                                 -lin.ratio if lin.inverted else lin.ratio, lin.lo_rad, lin.scale, lin.truncate)
                                for lin in self._linear if lin is not None)
-            self._fast_rounding = {lin.truncate for lin in self._linear if lin is not None}
+            self._fast_truncates = all(lin.truncate for lin in self._linear if lin is not None)
 
     def _make_linear(self, s: ServoSpec, cal: ServoCalibration) -> LinearServo:
         scale = 2.0 * math.pi / s.ticks_per_rev
@@ -475,7 +476,7 @@ class TendonMapping:
     def goal_ticks(self, theta_deg: Sequence[float]) -> list[int]:
         """Rounded ticks in servo order (not yet clamped; see ``clamp``)."""
         if self._fast is not None:
-            if self._fast_rounding == {True}:       # ORCA's client: every servo truncates
+            if self._fast_truncates:
                 return [int((lo + (theta_deg[j] - q0) * r) / sc) for j, q0, r, lo, sc, _ in self._fast]
             return [int(x) if tr else round(x) for j, q0, r, lo, sc, tr in self._fast
                     for x in ((lo + (theta_deg[j] - q0) * r) / sc,)]
