@@ -57,6 +57,11 @@ class BackoffLog:
         if peak is not None:
             self.events.append(BackoffEvent(BackoffKind.END, servo, peak, self._threshold[servo]))
 
+    @property
+    def episodes(self) -> int:
+        """How many times a servo entered back-off, over all servos."""
+        return sum(t.times for t in self._tally.values())
+
     def summary(self) -> str | None:
         """``load back-off released servo 6 ×2 (peak load 0.83), servo 9 ×1 (peak load 0.71); threshold 0.6;
         3 time(s) in all``,
@@ -66,4 +71,4 @@ class BackoffLog:
         parts = [f"servo {sid} ×{t.times} (peak load {t.peak:.2f})" for sid, t in sorted(self._tally.items())]
         thresholds = sorted({f"{v:g}" for v in self._threshold.values()})
         return (f"load back-off released {', '.join(parts)}; threshold {'/'.join(thresholds)}; "
-                f"{sum(t.times for t in self._tally.values())} time(s) in all")
+                f"{self.episodes} time(s) in all")

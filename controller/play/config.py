@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 @dataclass
 class PlaySetup:
-    hand: HandModel                       # controller.model.hand.HandModel
+    hand: HandModel
     specs: list[ServoSpec]
     calibration: Calibration
     mapping: TendonMapping

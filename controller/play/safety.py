@@ -172,7 +172,6 @@ class SafetyPolicy:
         self.last_error: BusError | None = None
         self.silent: dict[int, int] = {}     # servo id → feedback ticks in a row without its state (only > 0)
         self.reboots = 0
-        self.backoff_events = 0
         self.backoff_log = BackoffLog()       # which servos backed off, how often, peak load
         self.ceiling: list[float | None] = [None] * len(self.theta_max_deg)
         self._overloaded_since: dict[int, float] = {}   # servos in back-off (until load < resume level)
@@ -346,7 +345,6 @@ class SafetyPolicy:
         if load > threshold:
             if sid not in self._overloaded_since:
                 self._overloaded_since[sid] = now
-                self.backoff_events += 1
                 self.backoff_log.enter(sid, load, threshold)
             else:
                 self.backoff_log.over(sid, load)
@@ -361,6 +359,11 @@ class SafetyPolicy:
         else:
             self.backoff_log.over(sid, load)
         return None
+
+    @property
+    def backoff_events(self) -> int:
+        """How many times a servo's load started a back-off (the stats' ``backoff_events``)."""
+        return self.backoff_log.episodes
 
     # -- back-off ceilings (every tick) -----------------------------------------------------------
     def update_ceilings(self, command_deg: Sequence[float], dt: float) -> None:
