@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from controller.bus.base import BusError, PortVanished
+from controller.bus.serialbus import SdkBus
 from controller.calibration.procedure import BusSession, CalEvent, ServoOutcome
 from controller.errors import UserError
 from controller.formats.fields import Fields
@@ -51,6 +52,7 @@ class LinearOptions:
     min_travel_rad: float = 0.05     # ORCA's MIN_MOTOR_TRAVEL_RAD: a shorter span is no measurement
     travel_margin: float = 0.25      # measured travel off the nominal by more than this: said
     return_s: float = 1.0            # at most this long back to 0° after a group
+    read_attempts: int = 3           # tries of a state read before its bus error counts
 
 
 def calibration_groups(raw: object, source: str, specs: Sequence[ServoSpec], ids: Sequence[int]) -> list[list[ServoSpec]]:
@@ -130,8 +132,8 @@ class LinearCalibrator(BusSession):
         extended position mode, as ORCA puts its wrist, its force limited by its PWM Limit instead."""
         from controller.bus.tables import OperatingMode
 
-        models = getattr(self.bus, "models", {})
-        self.pwm_ids = frozenset(sid for sid in ids if isinstance(models, dict) and sid in models
+        models = self.bus.models if isinstance(self.bus, SdkBus) else {}
+        self.pwm_ids = frozenset(sid for sid in ids if sid in models
                                  and not models[sid].supports(OperatingMode.CURRENT_POSITION))
         current = [sid for sid in ids if sid not in self.pwm_ids]
         if current:
@@ -163,17 +165,16 @@ class LinearCalibrator(BusSession):
         a PWM-limited servo's PWM Limit back at 100 %."""
         from controller.bus.tables import Reg
 
-        read = getattr(self.bus, "read_register", None)
-        models = getattr(self.bus, "models", {})
+        bus = self.bus
         pwm = [sid for sid in ids if sid in self.pwm_ids]
         if pwm:
-            self.bus.set_torque_limit({sid: 1.0 for sid in pwm})
+            bus.set_torque_limit({sid: 1.0 for sid in pwm})
         limits = {}
-        for sid in ids:
-            model = models.get(sid) if isinstance(models, dict) else None
-            if read is None or model is None or not model.table.has(Reg.CURRENT_LIMIT):
-                continue
-            limits[sid] = read(sid, Reg.CURRENT_LIMIT) * (model.info.current_unit_ma or 1.0)
+        if isinstance(bus, SdkBus):      # a bus without registers has no limit to read
+            for sid in ids:
+                model = bus.models.get(sid)
+                if model is not None and model.table.has(Reg.CURRENT_LIMIT):
+                    limits[sid] = bus.read_register(sid, Reg.CURRENT_LIMIT) * (model.info.current_unit_ma or 1.0)
         if limits:
             self.bus.set_goal_current(limits)
 
@@ -294,14 +295,6 @@ class LinearCalibrator(BusSession):
                 return
 
     def _positions(self, ids: Sequence[int]) -> dict[int, int]:
-        """Present positions, a lost reply retried (one must not spoil a calibration)."""
-        for attempt in range(3):
-            try:
-                return {sid: st.position for sid, st in self.bus.read_states(list(ids)).items()}
-            except PortVanished:
-                raise
-            except BusError:
-                if attempt == 2:
-                    raise
-                self.sleep(self.options.sample_s)
-        raise AssertionError("unreachable")
+        """Present positions, a lost reply asked for again (``_read_states``)."""
+        states = self._read_states(ids, self.options.read_attempts, self.options.sample_s)
+        return {sid: st.position for sid, st in states.items()}

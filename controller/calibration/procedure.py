@@ -143,6 +143,20 @@ class BusSession:
         self.restored = False                # every servo read back limp and in position mode
         self.restore_problem: str | None = None
 
+    def _read_states(self, ids: Sequence[int], attempts: int, pause_s: float) -> dict[int, ServoState]:
+        """The servos' states, a lost or corrupt reply asked for again (``attempts`` tries in all, a
+        single lost reply must not spoil a calibration); a vanished port is not asked again."""
+        for attempt in range(attempts):
+            try:
+                return self.bus.read_states(list(ids))
+            except PortVanished:
+                raise
+            except BusError:
+                if attempt + 1 == attempts:
+                    raise
+                self.sleep(pause_s)
+        raise AssertionError("unreachable")
+
     def _full_force(self, ids: Sequence[int]) -> None:
         """The force limit play expects, after the calibration."""
         self.bus.set_torque_limit({sid: 1.0 for sid in ids})
@@ -351,15 +365,8 @@ class AutoCalibrator(BusSession):
                                   "travel": travel, "expected_flex": flex})
 
     def _state(self, sid: int) -> ServoState:
-        """One servo's state, retried a few times (a single lost reply must not spoil a calibration)."""
-        for attempt in range(self.options.read_attempts):
-            try:
-                return self.bus.read_states([sid])[sid]
-            except BusError:
-                if attempt + 1 == self.options.read_attempts:
-                    raise
-                self.sleep(self.options.sample_s)
-        raise AssertionError("unreachable")
+        """One servo's state, retried a few times (``_read_states``)."""
+        return self._read_states([sid], self.options.read_attempts, self.options.sample_s)[sid]
 
     def _force_fractions(self, spec: ServoSpec) -> list[float]:
         """The tension levels as fractions of this servo's stall torque (its model's table)."""
