@@ -171,8 +171,8 @@ def _report(result: Any, stats_path: str | None, force: bool = False, backoff: s
     """The notes and the end line; ``backoff``: the load back-off's summary, said as one more note
     (and added to the stats' notes) when it released during the run."""
     s = result.stats
-    notes = [*result.notes, *([backoff] if backoff else [])]
-    for note in notes:
+    extra = [backoff] if backoff else []
+    for note in [*result.notes, *extra]:
         print(f"handctl: note: {note}", file=sys.stderr)
     line = (f"handctl: {result.stop_reason}: {s['ticks']} ticks at {s['achieved_hz']:.1f} Hz "
             f"(target {s['target_hz']:g}), {s['missed_deadlines']} missed deadlines, "
@@ -181,5 +181,5 @@ def _report(result: Any, stats_path: str | None, force: bool = False, backoff: s
     if stats_path:
         from controller.formats.safe_write import Overwrite, write_text
 
-        doc = {**s, "notes": [*s.get("notes", []), *([backoff] if backoff else [])]}
+        doc = {**s, "notes": [*s.get("notes", []), *extra]}
         write_text(stats_path, json.dumps(doc, indent=2) + "\n", Overwrite.REFUSE, force, "--stats")
