@@ -187,7 +187,7 @@ class Server:
                 motion = self.hand.load_motion(gesture)
             except (ValueError, UserError) as err:
                 raise Rejected(Malformed.BAD_GESTURE, str(err)) from None
-            if getattr(motion, "loop", False) or not float(getattr(motion, "duration", 0.0)) < float("inf"):
+            if motion.loop or not motion.duration < float("inf"):
                 raise Rejected(Malformed.BAD_GESTURE, f"{gesture} loops forever; over the network only finite "
                                                       f"motions play (the watchdog must be able to end them)")
         except Rejected as err:

@@ -55,7 +55,7 @@ class Played(Segment):
     """A Motion sampled as ``play`` samples it (speed 1, the motion's own repeat or loop)."""
 
     def __init__(self, motion: Any, pose: Any) -> None:
-        self.name = str(getattr(motion, "name", "motion"))
+        self.name = str(motion.name)
         self.source = MotionSource(motion, pose)
 
     def sample(self, local_t: float) -> list[float] | None:

@@ -17,6 +17,7 @@ import numpy as np
 
 from controller.errors import UserError
 from controller.extras import missing_extra
+from controller.motion.gesture import Gesture
 from controller.motion.render import Rendered
 from controller.names import CHANNEL_INDEX, CHANNELS, FINGERS, joints_of
 
@@ -89,10 +90,9 @@ def spread(values: list[float], gap: float) -> list[float]:
 
 def _mark_segment_ends(ax: Any, motion: Motion, given: list[str], t_end: float) -> None:
     """A dot where one segment hands over to the next (first pass), labelled when it is a simple fraction."""
-    tracks = getattr(motion, "tracks", None)
-    speed = float(getattr(motion, "speed", 1.0) or 1.0)
-    if not tracks:
+    if not isinstance(motion, Gesture):      # a sequence has no segments of its own to mark
         return
+    tracks, speed = motion.tracks, motion.speed
     for c in given:
         track = tracks.get(c)
         if track is None:

@@ -1,7 +1,7 @@
 """Sequences: gestures chained with holds and automatic, constraint-respecting transitions → a Motion.
 
-A sequence file is a YAML mapping with a ``sequence:`` list (``controller.motion.load.load_motion`` hands
-such files here)::
+A sequence file is a YAML mapping with a ``sequence:`` list (``motion_from_data`` below tells it from a
+gesture, for ``controller.motion.load.load_motion`` and for the steps of a sequence alike)::
 
     name: count-to-three
     description: Chinese numbers one, two, three, each held one second.
@@ -44,7 +44,9 @@ from numpy.typing import ArrayLike
 
 from controller.errors import UserError
 from controller.formats.fields import Fields
+from controller.formats.yamlio import load_file
 from controller.motion import library as gesture_library
+from controller.motion.gesture import parse_gesture
 from controller.motion.transitions import SHAPES, TimeScaling, TooFast, Transition, TransitionSettings, plan_transition
 from controller.names import CHANNELS, FINGERS
 
@@ -53,7 +55,7 @@ if TYPE_CHECKING:
     from controller.model.kinematics import Kinematics
     from controller.model.linear import MixedKinematics
     from controller.model.pose import Pose
-    from controller.motion.load import Motion
+    from controller.motion.protocol import Motion
 
 SEQUENCE_FIELDS = frozenset({"name", "description", "sequence", "hold", "transition", "start", "end", "repeat",
                              "loop", "library"})
@@ -97,7 +99,7 @@ class Part:
 
 @dataclass
 class SequenceMotion:
-    """A planned sequence, sampled like a gesture (the ``controller.motion.load.Motion`` protocol)."""
+    """A planned sequence, sampled like a gesture (the ``controller.motion.protocol.Motion`` protocol)."""
 
     name: str
     description: str
@@ -246,6 +248,18 @@ def load_sequence(data: Any, source: str, hand: HandModel) -> SequenceMotion:
                           loop=loop)
 
 
+def is_sequence_data(data: Any) -> bool:
+    """Whether loaded YAML is a sequence file (a top-level ``sequence:`` key) rather than a gesture."""
+    return isinstance(data, dict) and "sequence" in data
+
+
+def motion_from_data(data: Any, source: str, hand: HandModel) -> Motion:
+    """A Motion from already-loaded YAML: a sequence, or else a gesture (a step of a sequence too)."""
+    if is_sequence_data(data):
+        return load_sequence(data, source, hand)
+    return parse_gesture(data, source, hand)
+
+
 # --------------------------------------------------------------------------------------------------
 # Planning
 
@@ -262,11 +276,10 @@ class _Resolver:
         self.source = source
         self.base_dir = base_dir
         self.library = library
-        self.cache: dict[str, tuple[Any, Any]] = {}
+        self.cache: dict[str, tuple[Motion, Pose]] = {}
 
-    def load(self, ref: str, line: int | None) -> tuple[Any, Any, str]:
+    def load(self, ref: str, line: int | None) -> tuple[Motion, Pose, str]:
         from controller.model.pose import Pose
-        from controller.motion.load import load_motion
 
         try:
             path = gesture_library.resolve(ref, self.base_dir, self.library)
@@ -277,7 +290,7 @@ class _Resolver:
             if key in _LOADING.get():
                 raise UserError(f"{ref} includes this sequence again (a sequence cannot contain itself)",
                                 _file(self.source), line)
-            motion = load_motion(path, self.hand)
+            motion = motion_from_data(load_file(path), path, self.hand)
             self.cache[key] = (motion, Pose(self.hand, motion.given))
         motion, pose = self.cache[key]
         return motion, pose, path
@@ -384,7 +397,7 @@ def _start_posture(resolver: _Resolver, start: str, start_line: int | None,
     if start == OPEN:
         return open_theta, {f: "E" for f in FINGERS}
     motion, pose, _ = resolver.load(start, start_line)
-    return list(pose.theta_deg_tick(motion.sample(motion.duration))[0]), dict(getattr(motion, "final", None) or {})
+    return list(pose.theta_deg_tick(motion.sample(motion.duration))[0]), dict(motion.final)
 
 
 def _play_steps(steps: Sequence[Step], resolver: _Resolver, timeline: _Timeline, current: list[float],
@@ -393,11 +406,11 @@ def _play_steps(steps: Sequence[Step], resolver: _Resolver, timeline: _Timeline,
     final: dict[str, str] = {}
     for step in steps:
         motion, pose, _path = resolver.load(step.ref, step.line)
-        for w in getattr(motion, "warnings", []):
+        for w in motion.warnings:
             if w not in warnings:
                 warnings.append(w)
         current = _play_step(step, motion, pose, timeline, current, warnings)
-        final = dict(getattr(motion, "final", None) or {})
+        final = dict(motion.final)
     return current, final
 
 
@@ -407,14 +420,14 @@ def _play_step(step: Step, motion: Motion, pose: Pose, timeline: _Timeline, curr
     then its hold; the posture it ends in."""
     label, source = step.ref, timeline.source
     if step.play == "spectrum":
-        if getattr(motion, "loop", False):
+        if motion.loop:
             raise UserError(f"{step.ref} loops forever (loop: true), so it cannot be played as a step",
                             _file(source), step.line)
         first = list(pose.theta_deg_tick(motion.sample(0.0))[0])
         timeline.move(label, current, first, step.transition, step.line)
         at, many = _gesture_path(motion, pose, step.speed)
         length = float(motion.duration) / step.speed
-        passes = max(1, int(getattr(motion, "repeat", 1)))
+        passes = max(1, motion.repeat)
         for k in range(passes):
             timeline.add("gesture", label if passes == 1 else f"{label} ({k + 1}/{passes})", length, at, many)
         _warn_if_too_fast(warnings, many, length, timeline.hand, step, source)

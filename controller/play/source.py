@@ -63,7 +63,7 @@ class MotionSource:
         self.pose = pose
         self.speed = float(speed)
         if repeat is None:
-            repeat = 0 if getattr(motion, "loop", False) else int(getattr(motion, "repeat", 1) or 1)
+            repeat = 0 if motion.loop else max(1, motion.repeat)
         self.repeat = int(repeat)
         self.duration = float(motion.duration)
         self.total = math.inf if self.repeat == 0 else self.duration * self.repeat
