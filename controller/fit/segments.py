@@ -8,19 +8,9 @@ Curves live in u (that is what a spectrum is), but every error is judged in join
 (through the kinematics, not a linearization): near the open hand the paper's chord geometry makes θ
 grow like sqrt(u − u0), so a u error too small to notice there can be several degrees.
 
-Families (end-point form, as ``controller.motion.curves`` evaluates them; ``s = (t − t_start)/duration``):
-``u = (1 − w(s))·a + w(s)·b`` with
-
-=========  ==========================================  =========================
-shape      w(s)                                        parameter in the file
-=========  ==========================================  =========================
-hold       0 (u = a)                                   —
-linear     s                                           —
-exp        (e^{ks} − 1)/(e^k − 1), slow then fast      ``tau = duration/k``
-log        ln(1 + ks)/ln(1 + k), fast then slow        ``beta = duration/k``
-power      s^p                                         ``exponent = p``
-cosine     (1 − cos 2πns)/2, n cycles (periodic)       ``cycles = n``
-=========  ==========================================  =========================
+Families: every curve family that ``controller.motion.families`` gives a ``FitSpec``, in its end-point
+form ``u = (1 − w(s; q))·a + w(s; q)·b``, ``s = (t − t_start)/duration``, tried simplest first (the
+registry's order); the registry also says how each is written back to the gesture file.
 
 A segment passes when its mean |angle error| is within the angle tolerance and no run of
 ``PEAK_WINDOW`` samples misses by more than ``PEAK_FACTOR`` × the tolerance on average (noise averages
@@ -52,7 +42,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from controller.extras import missing_extra
-from controller.motion.curves import SHAPES, EndpointShape
+from controller.motion.families import FAMILIES as CURVE_FAMILIES
+from controller.motion.families import CurveFamily, EndpointForm, FitSpec
 
 if TYPE_CHECKING:
     from controller.fit.recording import Recording
@@ -87,58 +78,47 @@ def _optimize() -> Any:
 # --------------------------------------------------------------------------------------------------
 # Curve families
 
-def _d_hold(s: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
-    return np.zeros_like(s), np.zeros_like(s)
-
-
-def _d_linear(s: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
-    return np.ones_like(s), np.zeros_like(s)
-
-
-def _d_exp(s: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
-    # w = (e^{ks} − 1)/(e^k − 1); both derivatives written with e^{k(s−1)} so they cannot overflow.
-    tail = np.exp(k * (s - 1.0))
-    den = -math.expm1(-k)                    # 1 − e^{−k}
-    return k * tail / den, (s * tail - SHAPES["exp"].w(s, k)) / den
-
-
-def _d_log(s: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
-    big_l = math.log1p(k)
-    return k / ((1.0 + k * s) * big_l), s / ((1.0 + k * s) * big_l) - SHAPES["log"].w(s, k) / ((1.0 + k) * big_l)
-
-
-def _d_power(s: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray]:
-    safe = np.maximum(s, 1e-12)
-    return p * np.power(safe, p - 1.0), np.where(s > 0.0, np.power(safe, p) * np.log(safe), 0.0)
-
-
-def _d_cosine(s: np.ndarray, n: float) -> tuple[np.ndarray, np.ndarray]:
-    sine = np.sin(2.0 * math.pi * n * s)
-    return math.pi * n * sine, math.pi * s * sine
-
-
 @dataclass(frozen=True)
 class Family:
-    """A curve family in end-point form, as fitted; ``q`` is its shape parameter (k, p or n), searched
-    in log space. The shape itself and its file parameter are ``controller.motion.curves.SHAPES``'s."""
+    """A curve family as fitted: its end-point form and how the fitter treats it (``FitSpec``), both
+    from ``controller.motion.families``; ``q`` is its shape parameter (k, p or n), searched in log space."""
 
-    shape: EndpointShape
-    n_params: int                         # free parameters of one segment (for model selection)
-    q_bounds: tuple[float, float] | None  # natural-unit bounds of q; None = no shape parameter
-    dw: Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray]]   # (∂w/∂s, ∂w/∂q)
-    grid: tuple[float, ...] = ()          # starting points for a multimodal search over q
+    curve: CurveFamily
+    form: EndpointForm
+    spec: FitSpec
 
     @property
     def name(self) -> str:
-        return self.shape.name
+        return self.curve.name
+
+    @property
+    def n_params(self) -> int:
+        return self.spec.n_params
+
+    @property
+    def q_bounds(self) -> tuple[float, float] | None:
+        return self.spec.q_bounds
+
+    @property
+    def grid(self) -> tuple[float, ...]:
+        return self.spec.grid
 
     @property
     def w(self) -> Callable[[np.ndarray, float], np.ndarray]:
-        return self.shape.w
+        return self.form.w
+
+    @property
+    def dw(self) -> Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray]]:
+        return self.spec.dw
 
     @property
     def has_shape(self) -> bool:
-        return self.q_bounds is not None
+        return self.spec.q_bounds is not None
+
+    @property
+    def holds(self) -> bool:
+        """The segment has no end value of its own (a hold: b = a, nothing to fit but a)."""
+        return self.form.end_key is None
 
     @property
     def log_q_bounds(self) -> tuple[float, float]:
@@ -149,38 +129,30 @@ class Family:
 
     def end_weight(self, q: float) -> float:
         """w(1): the end value is (1 − w(1))·a + w(1)·b."""
-        if self.name == "hold":
-            return 0.0
-        if self.name == "cosine":
-            return 0.5 - 0.5 * math.cos(2.0 * math.pi * q)
-        return 1.0
+        return 1.0 if self.spec.end_weight is None else self.spec.end_weight(q)
 
     def d_end_weight(self, q: float) -> float:
-        """∂w(1)/∂q (nonzero only for the periodic family, whose end depends on its cycles)."""
-        return math.pi * math.sin(2.0 * math.pi * q) if self.name == "cosine" else 0.0
+        """∂w(1)/∂q (nonzero only for a family whose end depends on its parameter)."""
+        return 0.0 if self.spec.d_end_weight is None else self.spec.d_end_weight(q)
 
     def file_parameter(self, q: float, duration: float) -> tuple[str, float] | None:
-        """The shape parameter as the gesture file writes it (``controller.motion.gesture`` keys)."""
-        if self.shape.param is None:
-            return None
-        return self.shape.param, self.shape.file_value(q, duration)
+        """The shape parameter as the gesture file writes it."""
+        return self.form.file_parameter(q, duration)
 
 
-FAMILIES: dict[str, Family] = {
-    f.name: f
-    for f in (
-        Family(SHAPES["hold"], 1, None, _d_hold),
-        Family(SHAPES["linear"], 2, None, _d_linear),
-        Family(SHAPES["power"], 3, (0.05, 20.0), _d_power),
-        Family(SHAPES["exp"], 3, (0.05, 40.0), _d_exp),
-        Family(SHAPES["log"], 3, (0.05, 1.0e4), _d_log),
-        Family(SHAPES["cosine"], 3, (0.25, 40.0), _d_cosine,
-               grid=(0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 13.0, 16.0,
-                     20.0, 25.0, 32.0, 40.0)),
-    )
-}
-ORDER: tuple[str, ...] = ("hold", "linear", "power", "exp", "log", "cosine")   # simplest first
-PLACE_ORDER: tuple[str, ...] = ("hold", "linear", "power", "exp", "log")        # for breakpoint placement
+def _fitted(curve: CurveFamily) -> Family | None:
+    if not isinstance(curve.fit, FitSpec):
+        return None
+    if not isinstance(curve.form, EndpointForm):
+        raise TypeError(f"the {curve.name} family has a FitSpec but no end-point form to fit")
+    return Family(curve, curve.form, curve.fit)
+
+
+FAMILIES: dict[str, Family] = {f.name: f for f in map(_fitted, CURVE_FAMILIES.values()) if f is not None}
+ORDER: tuple[str, ...] = tuple(FAMILIES)                                  # simplest first
+# For breakpoint placement: the families without a multimodal search over q (the cheap ones).
+PLACE_ORDER: tuple[str, ...] = tuple(name for name, f in FAMILIES.items() if not f.grid)
+UNSHAPED: tuple[str, ...] = tuple(name for name, f in FAMILIES.items() if not f.has_shape)   # closed form
 
 
 # --------------------------------------------------------------------------------------------------
@@ -295,9 +267,9 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
     each shape), then judged exactly in angle through ``theta_of_u``.
     """
     moments = x.moments
-    if family.name == "hold":
+    if family.holds:
         a = min(max(moments.s_gy / moments.s_g, 0.0), 1.0)
-        return _judge("hold", a, a, 0.0, np.zeros_like(x.s), x, theta_of_u)
+        return _judge(family.name, a, a, 0.0, family.w(x.s, 0.0), x, theta_of_u)
     if not family.has_shape:
         w = family.w(x.s, 0.0)
         a, b, _ = moments.solve(w)
@@ -525,7 +497,7 @@ def place_breaks(series: _Series, left: list[int]) -> list[int]:
 
 
 def _place_order(family: str) -> tuple[str, ...]:
-    return tuple(dict.fromkeys(("hold", "linear", family)))
+    return tuple(dict.fromkeys((*UNSHAPED, family)))
 
 
 def merge_breaks(series: _Series, breaks: list[int]) -> list[int]:
@@ -562,8 +534,8 @@ class _Layout:
         b_at: list[int | None] = []
         q_at: list[int | None] = []
         for fam in self.families:
-            b_at.append(None if fam.name == "hold" else pos)
-            pos += fam.name != "hold"
+            b_at.append(None if fam.holds else pos)
+            pos += not fam.holds
             q_at.append(pos if fam.has_shape else None)
             pos += fam.has_shape
         return b_at, q_at, list(range(pos, pos + len(self.families) - 1))
@@ -614,7 +586,7 @@ class _Layout:
                 u[k0:k1] = (1.0 - w) * a + w * b
                 if jac is not None:
                     blk = jac[k0:k1]
-                    if fam.name == "hold":
+                    if fam.holds:
                         blk += da[None, :]
                     else:
                         blk += (1.0 - w)[:, None] * da[None, :]
@@ -626,7 +598,7 @@ class _Layout:
                             blk[:, t_at[i - 1]] += (b - a) * dws * (s - 1.0) / dur
                         if i < len(self.families) - 1:
                             blk[:, t_at[i]] += (b - a) * dws * (-s) / dur
-            if fam.name != "hold" and jac is not None:
+            if not fam.holds and jac is not None:
                 w1 = fam.end_weight(q)
                 nxt = (1.0 - w1) * da
                 nxt[b_at[i]] += w1
@@ -647,7 +619,7 @@ def _refine(series: _Series, breaks_t: list[float], fits: list[SegmentFit]) -> l
     lo: list[float] = [0.0]
     hi: list[float] = [1.0]
     for fam, f in zip(families, fits, strict=False):
-        if fam.name != "hold":
+        if not fam.holds:
             x0.append(f.b)
             lo.append(0.0)
             hi.append(1.0)
@@ -722,9 +694,9 @@ def _join_holds(segments: list[FittedSegment]) -> list[FittedSegment]:
     """Adjacent holds are one hold (continuity gives them the same value)."""
     out: list[FittedSegment] = []
     for seg in segments:
-        if out and seg.family == "hold" and out[-1].family == "hold":
+        if out and seg.family == out[-1].family and FAMILIES[seg.family].holds:
             prev = out.pop()
-            seg = FittedSegment("hold", prev.start, prev.duration + seg.duration, prev.a, prev.a, 0.0)
+            seg = FittedSegment(prev.family, prev.start, prev.duration + seg.duration, prev.a, prev.a, 0.0)
         out.append(seg)
     return out
 

@@ -1,8 +1,9 @@
 """Write a fitted spectrum as a gesture file, and check it by rendering it back.
 
 The file is an ordinary gesture (docs/architecture.md "Gesture file format"), written in the end-point
-form: the first segment of each channel states ``from``, every later one starts where the previous
-ended, so the curve is continuous by construction. Comments record where it came from and how well it
+form, with each family's keys (``controller.motion.families``): the first segment of each channel states
+its start value (``from``, a hold's ``value``), every later one starts where the previous ended, so the
+curve is continuous by construction. Comments record where it came from and how well it
 fits: ε of eq. (9) per channel, the largest joint-angle difference after rendering the file through the
 hand's pose pipeline (kinematics, dip rule, constraints), and which joints the recording lacked.
 """
@@ -50,17 +51,15 @@ def _segment_lines(fit: RecordingFit, channel: str) -> list[str]:
     bounds = [round(seg.start, 4) for seg in segs] + [round(segs[-1].start + segs[-1].duration, 4)]
     for k, seg in enumerate(segs):
         duration = max(bounds[k + 1] - bounds[k], 1e-4)
+        form = FAMILIES[seg.family].form       # the keys of the family's end-point form
         parts = [f"shape: {seg.family}"]
-        if seg.family == "hold":
-            if k == 0:
-                parts.append(f"value: {_num(min(max(seg.a, 0.0), 1.0))}")
-        else:
-            if k == 0:
-                parts.append(f"from: {_num(min(max(seg.a, 0.0), 1.0))}")
-            parts.append(f"to: {_num(min(max(seg.b, 0.0), 1.0))}")
-            param = FAMILIES[seg.family].file_parameter(seg.q, duration)
-            if param is not None:
-                parts.append(f"{param[0]}: {_num(param[1])}")
+        if k == 0:
+            parts.append(f"{form.start_key}: {_num(min(max(seg.a, 0.0), 1.0))}")
+        if form.end_key is not None:
+            parts.append(f"{form.end_key}: {_num(min(max(seg.b, 0.0), 1.0))}")
+        param = form.file_parameter(seg.q, duration)
+        if param is not None:
+            parts.append(f"{param[0]}: {_num(param[1])}")
         parts.append(f"duration: {_time(duration)}")
         out.append("    - {" + ", ".join(parts) + "}")
     return out

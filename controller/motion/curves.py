@@ -5,7 +5,8 @@ A segment gives the normalized contraction ``u`` of one tendon channel over its 
 (plain ``math``, for the realtime tick) and a vectorized path ``many(ts)`` (numpy, for rendering).
 Both evaluate the same formula in the same order, so they agree to the last few ulps.
 
-Two ways to write a segment, mapped onto the classes below by ``controller.motion.gesture``:
+Two ways to write a segment, mapped onto the classes below by ``controller.motion.families`` (which
+family builds which class, with which parameters and defaults):
 
 * by its end points ``from``/``to`` over ``duration`` (an :class:`EndpointSegment`): the value is
   ``(1 − w(s))·from + w(s)·to`` with ``s = t/duration`` and a shape function ``w`` with ``w(0) = 0`` and
@@ -22,7 +23,6 @@ import itertools
 import math
 from bisect import bisect_right
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,69 +31,131 @@ LN10 = math.log(10.0)
 
 
 # --------------------------------------------------------------------------------------------------
-# The end-point shape families, defined once: the segments below and the fitter (controller.fit) use
-# these. ``q`` is a family's natural shape parameter: k = duration/τ (exp), k = duration/β (log), the
-# exponent p (power), the cycles n (cosine, sine).
+# The formulas of the end-point shapes w(s; q), vectorized, and what the fitter needs of them: the
+# partial derivatives (∂w/∂s, ∂w/∂q) and, where w(1) depends on q, the end weight. ``q`` is a
+# family's natural shape parameter: k = duration/τ (exp), k = duration/β (log), the exponent p
+# (power), the cycles n (cosine, sine). ``controller.motion.families`` says which family uses which.
 
-def _w_hold(s: np.ndarray, q: float) -> np.ndarray:
+def w_hold(s: np.ndarray, q: float) -> np.ndarray:
     return np.zeros_like(s)
 
 
-def _w_linear(s: np.ndarray, q: float) -> np.ndarray:
+def w_linear(s: np.ndarray, q: float) -> np.ndarray:
     return s
 
 
-def _w_exp(s: np.ndarray, k: float) -> np.ndarray:
+def w_exp(s: np.ndarray, k: float) -> np.ndarray:
     # e^{k(s−1)}·expm1(−ks)/expm1(−k): exact at both ends, cannot overflow.
     return np.exp(k * (s - 1.0)) * (np.expm1(-k * s) / float(np.expm1(-k)))
 
 
-def _w_log(s: np.ndarray, k: float) -> np.ndarray:
+def w_log(s: np.ndarray, k: float) -> np.ndarray:
     return np.log1p(k * s) / float(np.log1p(k))
 
 
-def _w_power(s: np.ndarray, p: float) -> np.ndarray:
+def w_power(s: np.ndarray, p: float) -> np.ndarray:
     return np.power(s, p)
 
 
-def _w_cosine(s: np.ndarray, n: float) -> np.ndarray:
+def w_cosine(s: np.ndarray, n: float) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(TWO_PI * n * s)
 
 
-def _w_sine(s: np.ndarray, n: float) -> np.ndarray:
+def w_sine(s: np.ndarray, n: float) -> np.ndarray:
     return np.sin(TWO_PI * n * s)
 
 
-@dataclass(frozen=True)
-class EndpointShape:
-    """A family's normalized shape ``w(s; q)`` and how a gesture file writes its parameter."""
-
-    name: str
-    w: Callable[[np.ndarray, float], np.ndarray]
-    param: str | None = None       # the gesture file's key for the shape parameter (None: no parameter)
-    per_duration: bool = False     # the file writes duration/q (τ, β) rather than q itself
-
-    def file_value(self, q: float, duration: float) -> float:
-        """The parameter as the file writes it, from q."""
-        return duration / q if self.per_duration else q
-
-    def q_of(self, value: float, duration: float) -> float:
-        """q from the parameter as the file writes it."""
-        return duration / value if self.per_duration else value
+def dw_hold(s: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros_like(s), np.zeros_like(s)
 
 
-SHAPES: dict[str, EndpointShape] = {
-    s.name: s
-    for s in (
-        EndpointShape("hold", _w_hold),
-        EndpointShape("linear", _w_linear),
-        EndpointShape("exp", _w_exp, "tau", per_duration=True),
-        EndpointShape("log", _w_log, "beta", per_duration=True),
-        EndpointShape("power", _w_power, "exponent"),
-        EndpointShape("cosine", _w_cosine, "cycles"),
-        EndpointShape("sine", _w_sine, "cycles"),
-    )
-}
+def dw_linear(s: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
+    return np.ones_like(s), np.zeros_like(s)
+
+
+def dw_exp(s: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
+    # w = (e^{ks} − 1)/(e^k − 1); both derivatives written with e^{k(s−1)} so they cannot overflow.
+    tail = np.exp(k * (s - 1.0))
+    den = -math.expm1(-k)                    # 1 − e^{−k}
+    return k * tail / den, (s * tail - w_exp(s, k)) / den
+
+
+def dw_log(s: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
+    big_l = math.log1p(k)
+    return k / ((1.0 + k * s) * big_l), s / ((1.0 + k * s) * big_l) - w_log(s, k) / ((1.0 + k) * big_l)
+
+
+def dw_power(s: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray]:
+    safe = np.maximum(s, 1e-12)
+    return p * np.power(safe, p - 1.0), np.where(s > 0.0, np.power(safe, p) * np.log(safe), 0.0)
+
+
+def dw_cosine(s: np.ndarray, n: float) -> tuple[np.ndarray, np.ndarray]:
+    sine = np.sin(2.0 * math.pi * n * s)
+    return math.pi * n * sine, math.pi * s * sine
+
+
+def end_cosine(n: float) -> float:
+    """w(1) of the cosine shape: where n cycles end, (1 − cos 2πn)/2."""
+    return 0.5 - 0.5 * math.cos(2.0 * math.pi * n)
+
+
+def d_end_cosine(n: float) -> float:
+    """∂w(1)/∂n of the cosine shape."""
+    return math.pi * math.sin(2.0 * math.pi * n)
+
+
+# --------------------------------------------------------------------------------------------------
+# The same families as a transition's rest-to-rest time scaling: s ∈ [0, 1] (the caller clips it),
+# w(0) = 0, w(1) = 1, with k the exp and log curvature; scalar (math) and vectorized (numpy), and the
+# peak rate max dw/ds over [0, 1] (a move's peak speed relative to its average speed).
+
+def ease_linear(s: float, k: float) -> float:
+    return s
+
+
+def ease_linear_many(s: np.ndarray, k: float) -> np.ndarray:
+    return s
+
+
+def ease_cosine(s: float, k: float) -> float:
+    return 0.5 - 0.5 * math.cos(math.pi * s)
+
+
+def ease_cosine_many(s: np.ndarray, k: float) -> np.ndarray:
+    return 0.5 - 0.5 * np.cos(math.pi * s)
+
+
+def ease_exp(s: float, k: float) -> float:
+    return math.expm1(k * s) / math.expm1(k)
+
+
+def ease_exp_many(s: np.ndarray, k: float) -> np.ndarray:
+    return np.expm1(k * s) / math.expm1(k)
+
+
+def ease_log(s: float, k: float) -> float:
+    return math.log1p(k * s) / math.log1p(k)
+
+
+def ease_log_many(s: np.ndarray, k: float) -> np.ndarray:
+    return np.log1p(k * s) / math.log1p(k)
+
+
+def peak_linear(k: float) -> float:
+    return 1.0
+
+
+def peak_cosine(k: float) -> float:
+    return math.pi / 2.0
+
+
+def peak_exp(k: float) -> float:
+    return k * math.exp(k) / math.expm1(k)
+
+
+def peak_log(k: float) -> float:
+    return k / math.log1p(k)
 
 
 class Segment:
@@ -203,7 +265,7 @@ class LinearTo(EndpointSegment):
         return (1.0 - s) * self.a + s * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return _w_linear(s, 0.0)
+        return w_linear(s, 0.0)
 
 
 class ExpTo(EndpointSegment):
@@ -227,7 +289,7 @@ class ExpTo(EndpointSegment):
         return (1.0 - w) * self.a + w * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return _w_exp(s, self.k)
+        return w_exp(s, self.k)
 
 
 class LogTo(EndpointSegment):
@@ -246,7 +308,7 @@ class LogTo(EndpointSegment):
         return (1.0 - w) * self.a + w * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return _w_log(s, self.k)
+        return w_log(s, self.k)
 
 
 class PowerTo(EndpointSegment):
@@ -264,7 +326,7 @@ class PowerTo(EndpointSegment):
         return (1.0 - w) * self.a + w * self.b
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return _w_power(s, self.p)
+        return w_power(s, self.p)
 
 
 class CosineTo(EndpointSegment):
@@ -286,7 +348,7 @@ class CosineTo(EndpointSegment):
         self.exact_end = (self.b if round(half_cycles) % 2 else self.a) if half_cycles == round(half_cycles) else None
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return _w_cosine(s, self.cycles)
+        return w_cosine(s, self.cycles)
 
     def critical_times(self) -> list[float]:
         # Extremes of cos(2πn s) at s = j/(2n); w stays within [0, 1], so the value within [a, b].
@@ -331,7 +393,7 @@ class SineTo(EndpointSegment):
         self.exact_end = (1.0 - w_end) * self.a + w_end * self.b if quarters == round(quarters) else None
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return _w_sine(s, self.cycles)
+        return w_sine(s, self.cycles)
 
     def critical_times(self) -> list[float]:
         # Extremes of sin(2πn s) at s = (1/4 + j/2)/n.

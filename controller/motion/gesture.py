@@ -2,7 +2,8 @@
 
 A gesture is one curve track per channel it writes; every other channel holds the hand's open-hand
 contraction u0. This module only reads and checks the file and samples the curves: turning u into
-joint angles (kinematics, the dip rule, constraints) is ``controller.model.pose``.
+joint angles (kinematics, the dip rule, constraints) is ``controller.model.pose``. Which shapes a
+segment may name, their keys and defaults, come from ``controller.motion.families``.
 
 Every problem in the file is a ``UserError`` naming the file and line. A curve whose parameters take it
 outside [0, 1] part-way is clamped and reported in ``Gesture.warnings`` (never silently); a segment
@@ -13,9 +14,8 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import difflib
-import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -27,42 +27,16 @@ from controller.formats.fields import Fields, to_number
 from controller.formats.yamlio import load_file
 from controller.model.posture import POSTURES
 from controller.motion import curves
+from controller.motion.families import BASE_KEYS, FAMILIES, EndpointForm, PaperForm, Param, ParamKind, PointsForm
 from controller.names import CHANNELS, FINGERS, joints_of
 
 if TYPE_CHECKING:
     from controller.model.hand import HandModel
 
-SHAPES: tuple[str, ...] = ("hold", "linear", "exp", "log", "power", "sine", "cosine", "keyframes")
 GESTURE_FIELDS = frozenset({"name", "description", "final", "duration", "repeat", "loop", "speed", "channels"})
 TIME_TOLERANCE = 1e-9   # s: how closely an explicit `start:` must meet the previous segment's end
 JUMP_TOLERANCE = 1e-6   # u: a start this far from the previous end is reported as a jump
 MAX_SEGMENT_S = 1e6     # a segment longer than ~11 days is a typo, not a gesture
-
-# Default shape parameters of the end-point forms, as fractions of the segment's duration or in cycles.
-DEFAULT_TAU_FRACTION = 1.0 / 3.0     # exp: tau = duration/3 (rate at the end e^3 ≈ 20x the start)
-DEFAULT_BETA_FRACTION = 1.0 / 10.0   # log: beta = duration/10
-DEFAULT_EXPONENT = 0.5               # power: fast then slow
-DEFAULT_CYCLES = {"cosine": 0.5, "sine": 0.25}
-
-# Keys of each written form, besides `shape`, `duration`, `start`.
-_ENDPOINT_KEYS = {
-    "linear": {"from", "to"},
-    "exp": {"from", "to", "tau"},
-    "log": {"from", "to", "beta"},
-    "power": {"from", "to", "exponent"},
-    "sine": {"from", "to", "cycles"},
-    "cosine": {"from", "to", "cycles"},
-}
-_PAPER_KEYS = {
-    "linear": {"u0", "alpha"},
-    "exp": {"u0", "tau"},
-    "log": {"alpha", "beta"},
-    "power": {"u0", "alpha", "exponent"},
-    "sine": {"center", "amplitude", "period", "phase"},
-    "cosine": {"center", "amplitude", "period", "phase"},
-}
-# Keys that only the paper form has, to tell the two forms apart.
-_PAPER_ONLY = {shape: keys - _ENDPOINT_KEYS[shape] for shape, keys in _PAPER_KEYS.items()}
 
 
 @dataclass
@@ -359,34 +333,34 @@ def _unit_value(f: Fields, key: str, default: Any = None) -> float:
 
 
 def read_segment(f: Fields, prev_end: float) -> curves.Segment:
-    """One segment from its fields; ``prev_end`` is the default ``from`` (the previous segment's end value)."""
-    shape_raw = f.raw("shape")
-    if not isinstance(shape_raw, str) or shape_raw not in SHAPES:
-        close = difflib.get_close_matches(str(shape_raw), SHAPES, n=1)
-        hint = f" (did you mean {close[0]}?)" if close else ""
-        raise f.error(f"unknown curve shape {shape_raw!r}{hint}; expected one of: {', '.join(SHAPES)}", "shape")
-    shape = shape_raw
-    if shape == "keyframes":
-        return _read_keyframes(f, prev_end)
-    if shape == "hold":
-        f.reject_unknown({"shape", "duration", "start", "value"})
-        return curves.Hold(_unit_value(f, "value", prev_end), _duration(f))
+    """One segment from its fields; ``prev_end`` is the default start value (the previous segment's end value).
 
-    endpoint = any(f.has(k) for k in ("from", "to"))
-    paper = any(f.has(k) for k in _PAPER_ONLY[shape])
-    if endpoint and paper:
-        mixed = sorted(k for k in f.data if k in _PAPER_ONLY[shape])
-        raise f.error(f"{shape} segment mixes the end-point form (from/to) with the paper form ({', '.join(mixed)}); "
-                      f"use one", mixed[0])
-    if not endpoint and not paper:
-        raise f.error(f"{shape} segment needs `to:` (end-point form: from, to, duration) or the paper's parameters "
-                      f"({', '.join(sorted(_PAPER_KEYS[shape]))})")
-    allowed = (_ENDPOINT_KEYS if endpoint else _PAPER_KEYS)[shape] | {"shape", "duration", "start"}
-    f.reject_unknown(allowed)
+    The shape's family (``controller.motion.families``) says which forms it has and their keys."""
+    shape_raw = f.raw("shape")
+    if not isinstance(shape_raw, str) or shape_raw not in FAMILIES:
+        close = difflib.get_close_matches(str(shape_raw), list(FAMILIES), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise f.error(f"unknown curve shape {shape_raw!r}{hint}; expected one of: {', '.join(FAMILIES)}", "shape")
+    shape = shape_raw
+    family = FAMILIES[shape]
+    form, paper = family.form, family.paper
+    if isinstance(form, PointsForm):
+        return _read_points(f, form, prev_end)
+    by_values = paper is None or any(f.has(k) for k in form.value_keys())
+    if paper is not None:
+        in_paper = any(f.has(k) for k in family.paper_only)
+        if by_values and in_paper:
+            mixed = sorted(k for k in f.data if k in family.paper_only)
+            raise f.error(f"{shape} segment mixes the end-point form (from/to) with the paper form "
+                          f"({', '.join(mixed)}); use one", mixed[0])
+        if not by_values and not in_paper:
+            raise f.error(f"{shape} segment needs `to:` (end-point form: from, to, duration) or the paper's "
+                          f"parameters ({', '.join(sorted(paper.keys))})")
+    f.reject_unknown((form.keys if by_values or paper is None else paper.keys) | BASE_KEYS)
     duration = _duration(f)
-    if endpoint:
-        return _read_endpoint(f, shape, prev_end, duration)
-    return _read_paper(f, shape, duration)
+    if by_values or paper is None:
+        return _read_endpoint(f, shape, form, prev_end, duration)
+    return _read_paper(f, shape, paper, duration)
 
 
 def _duration(f: Fields) -> float:
@@ -407,56 +381,48 @@ def _positive(f: Fields, key: str, default: float | None = None) -> float:
     return value
 
 
-_ENDPOINT_BUILDERS: dict[str, Callable[[Fields, float, float, float], curves.Segment]] = {
-    "linear": lambda f, a, b, d: curves.LinearTo(a, b, d),
-    "exp": lambda f, a, b, d: curves.ExpTo(a, b, d, _positive(f, "tau", d * DEFAULT_TAU_FRACTION)),
-    "log": lambda f, a, b, d: curves.LogTo(a, b, d, _positive(f, "beta", d * DEFAULT_BETA_FRACTION)),
-    "power": lambda f, a, b, d: curves.PowerTo(a, b, d, _positive(f, "exponent", DEFAULT_EXPONENT)),
-    "sine": lambda f, a, b, d: curves.SineTo(a, b, d, _positive(f, "cycles", DEFAULT_CYCLES["sine"])),
-    "cosine": lambda f, a, b, d: curves.CosineTo(a, b, d, _positive(f, "cycles", DEFAULT_CYCLES["cosine"])),
-}
+def _read_param(f: Fields, param: Param, duration: float) -> float:
+    """One parameter's value, checked by its kind (its default when the file leaves it out)."""
+    default = param.default_value(duration)
+    if param.kind is ParamKind.UNIT:
+        return _unit_value(f, param.key, default)
+    if param.kind is ParamKind.NUMBER:
+        return f.number(param.key) if default is None else f.number(param.key, default)
+    if param.refusal is None or (default is not None and not f.has(param.key)):
+        return _positive(f, param.key, default)
+    value = f.number(param.key)
+    if value <= 0.0:
+        raise f.error(param.refusal.format(value=value, duration=duration), param.key)
+    return value
 
 
-def _read_endpoint(f: Fields, shape: str, prev_end: float, duration: float) -> curves.Segment:
-    a = _unit_value(f, "from", prev_end)
-    if not f.has("to"):
-        raise f.error(f"{shape} segment needs `to:` (its end value)")
-    b = _unit_value(f, "to")
-    return _ENDPOINT_BUILDERS[shape](f, a, b, duration)
+def _read_endpoint(f: Fields, shape: str, form: EndpointForm, prev_end: float, duration: float) -> curves.Segment:
+    a = _unit_value(f, form.start_key, prev_end)
+    b = a
+    if form.end_key is not None:
+        if not f.has(form.end_key):
+            raise f.error(f"{shape} segment needs `{form.end_key}:` (its end value)")
+        b = _unit_value(f, form.end_key)
+    if form.param is None:
+        return form.segment(a, b, duration)
+    return form.segment(a, b, duration, _read_param(f, form.param, duration))
 
 
-def _read_paper(f: Fields, shape: str, duration: float) -> curves.Segment:
-    for key in sorted(_PAPER_KEYS[shape] - {"phase"}):
+def _read_paper(f: Fields, shape: str, paper: PaperForm, duration: float) -> curves.Segment:
+    for key in paper.required:
         if not f.has(key):
-            raise f.error(f"{shape} segment in the paper's form needs {', '.join(sorted(_PAPER_KEYS[shape] - {'phase'}))}; "
-                          f"{key} is missing")
-    if shape == "linear":
-        return curves.PaperLinear(_unit_value(f, "u0"), f.number("alpha"), duration)
-    if shape == "exp":
-        return curves.PaperExp(_unit_value(f, "u0"), _positive(f, "tau"), duration)
-    if shape == "log":
-        beta = f.number("beta")
-        if beta <= 0.0:
-            raise f.error(f"log argument t + beta must stay > 0 over the segment (t from 0 to {duration:g} s), "
-                          f"but at t = 0 it is beta = {beta:g}", "beta")
-        return curves.PaperLog(f.number("alpha"), beta, duration)
-    if shape == "power":
-        return curves.PaperPower(_unit_value(f, "u0"), f.number("alpha"), _positive(f, "exponent"), duration)
-    # sine / cosine by period
-    center = _unit_value(f, "center")
-    amplitude = f.number("amplitude")
-    period = _positive(f, "period")
-    phase_deg = f.number("phase", 0.0)
-    return curves.Periodic(shape == "cosine", center, amplitude, period, math.radians(phase_deg), duration)
+            raise f.error(f"{shape} segment in the paper's form needs {', '.join(paper.required)}; {key} is missing")
+    return paper.build(*(_read_param(f, p, duration) for p in paper.params), duration)
 
 
-def _read_keyframes(f: Fields, prev_end: float) -> curves.Segment:
-    f.reject_unknown({"shape", "points", "from", "duration", "start"})
-    points = f.sequence("points")
+def _read_points(f: Fields, form: PointsForm, prev_end: float) -> curves.Segment:
+    """Keyframes: the knots ``[t, u]`` in order, a first one at t = 0 from ``from`` (the previous end)."""
+    f.reject_unknown(form.keys | BASE_KEYS)
+    points = f.sequence(form.points_key)
     xs: list[float] = []
     ys: list[float] = []
     for i, point in enumerate(points):
-        line = points.line_of(i) if hasattr(points, "line_of") else f.line("points")
+        line = points.line_of(i) if hasattr(points, "line_of") else f.line(form.points_key)
         if not isinstance(point, list) or len(point) != 2:
             raise UserError(f"keyframe {i + 1} must be a pair [t, u] (seconds, contraction), got {point!r}",
                             f.source, line)
@@ -474,19 +440,19 @@ def _read_keyframes(f: Fields, prev_end: float) -> curves.Segment:
         xs.append(t)
         ys.append(u)
     if not xs:
-        raise f.error("keyframes need at least one point", "points")
+        raise f.error("keyframes need at least one point", form.points_key)
     if xs[0] == 0.0:
-        if f.has("from"):
-            raise f.error("give either from: or a keyframe at t = 0, not both", "from")
+        if f.has(form.start_key):
+            raise f.error(f"give either {form.start_key}: or a keyframe at t = 0, not both", form.start_key)
     else:
         xs.insert(0, 0.0)
-        ys.insert(0, _unit_value(f, "from", prev_end))
+        ys.insert(0, _unit_value(f, form.start_key, prev_end))
     if len(xs) < 2:
         raise f.error("keyframes need a point after t = 0 (the segment's duration is its last point's time)",
-                      "points")
+                      form.points_key)
     if f.has("duration"):
         duration = _duration(f)
         if abs(duration - xs[-1]) > TIME_TOLERANCE * max(1.0, duration):
             raise f.error(f"duration {duration:g} s does not match the last keyframe's time {xs[-1]:g} s "
                           f"(leave duration out; keyframes define it)", "duration")
-    return curves.Keyframes(xs, ys)
+    return form.build(xs, ys)

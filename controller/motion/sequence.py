@@ -47,7 +47,15 @@ from controller.formats.fields import Fields
 from controller.formats.yamlio import load_file
 from controller.motion import library as gesture_library
 from controller.motion.gesture import parse_gesture
-from controller.motion.transitions import SHAPES, TimeScaling, TooFast, Transition, TransitionSettings, plan_transition
+from controller.motion.transitions import (
+    CURVED,
+    SHAPES,
+    TimeScaling,
+    TooFast,
+    Transition,
+    TransitionSettings,
+    plan_transition,
+)
 from controller.names import CHANNELS, FINGERS
 
 if TYPE_CHECKING:
@@ -167,8 +175,8 @@ def read_transition(value: Any, source: str, base: TransitionSettings, line: int
     if f.has("shape") or f.has("k"):
         shape = f.string("shape", scaling.shape, choices=SHAPES)
         k = f.number("k", scaling.k, lo=0.0, lo_open=True)
-        if f.has("k") and shape not in ("exp", "log"):
-            raise f.error(f"k (curvature) applies to the exp and log transition shapes, not {shape}", "k")
+        if f.has("k") and shape not in CURVED:
+            raise f.error(f"k (curvature) applies to the {' and '.join(CURVED)} transition shapes, not {shape}", "k")
         scaling = TimeScaling(shape, k)
     speed = f.number("speed", base.speed, lo=0.0, lo_open=True, hi=1.0)
     duration = f.number("duration", lo=0.0, lo_open=True) if f.has("duration") else None
@@ -505,7 +513,7 @@ def sequence_yaml(names: Sequence[str], hold: float, transition: TransitionSetti
     lines.append(f'description: "Gestures {", ".join(names)}, each held {hold:g} s."')
     lines.append(f"hold: {hold:g}")
     parts = [f"shape: {transition.scaling.shape}"]
-    if transition.scaling.shape in ("exp", "log"):
+    if transition.scaling.shape in CURVED:
         parts.append(f"k: {transition.scaling.k:g}")
     parts.append(f"duration: {transition.duration:g}" if transition.duration is not None
                  else f"speed: {transition.speed:g}")

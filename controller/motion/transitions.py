@@ -2,7 +2,8 @@
 
 A transition moves the joint angles θ (degrees, the hand's channel order) from one feasible posture to
 another. It is planned in θ: a straight line from start to end, traversed with a time scaling ``w(s)``
-that starts and ends at rest (minimum-jerk by default, or one of the paper's curve families), and
+that starts and ends at rest (minimum-jerk by default, or one of the paper's curve families that
+``controller.motion.families`` marks as a transition's time scaling), and
 lasting just long enough that no joint exceeds a fraction of its maximum speed
 (``hand.max_speed_dps``).
 
@@ -30,9 +31,29 @@ from typing import Protocol
 
 import numpy as np
 
+from controller.motion.families import FAMILIES, TransitionForm
 from controller.names import CHANNEL_INDEX
 
-SHAPES: tuple[str, ...] = ("minjerk", "cosine", "linear", "exp", "log")
+
+def _minjerk(s: float, k: float) -> float:
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+def _minjerk_many(s: np.ndarray, k: float) -> np.ndarray:
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+def _minjerk_peak(k: float) -> float:
+    return 1.875
+
+
+# Minimum jerk, a transition's own shape, then every curve family that can time one.
+SCALINGS: dict[str, TransitionForm] = {
+    "minjerk": TransitionForm(_minjerk, _minjerk_many, _minjerk_peak),
+    **{f.name: f.transition for f in FAMILIES.values() if isinstance(f.transition, TransitionForm)},
+}
+SHAPES: tuple[str, ...] = tuple(SCALINGS)
+CURVED: tuple[str, ...] = tuple(name for name, form in SCALINGS.items() if form.curved)   # take k
 DEFAULT_SHAPE = "minjerk"
 DEFAULT_SPEED = 0.5          # fraction of each joint's max speed reached at the profile's peak
 DEFAULT_CURVATURE = 3.0      # k of the exp/log time scalings
@@ -70,40 +91,15 @@ class TimeScaling:
 
     def w(self, s: float) -> float:
         s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-        if self.shape == "minjerk":
-            return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
-        if self.shape == "cosine":
-            return 0.5 - 0.5 * math.cos(math.pi * s)
-        if self.shape == "linear":
-            return s
-        if self.shape == "exp":
-            return math.expm1(self.k * s) / math.expm1(self.k)
-        return math.log1p(self.k * s) / math.log1p(self.k)
+        return SCALINGS[self.shape].w(s, self.k)
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        s = np.clip(s, 0.0, 1.0)
-        if self.shape == "minjerk":
-            return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
-        if self.shape == "cosine":
-            return 0.5 - 0.5 * np.cos(math.pi * s)
-        if self.shape == "linear":
-            return s
-        if self.shape == "exp":
-            return np.expm1(self.k * s) / math.expm1(self.k)
-        return np.log1p(self.k * s) / math.log1p(self.k)
+        return SCALINGS[self.shape].w_many(np.clip(s, 0.0, 1.0), self.k)
 
     @property
     def peak_rate(self) -> float:
         """max dw/ds over [0, 1]: peak speed of a move relative to its average speed."""
-        if self.shape == "minjerk":
-            return 1.875
-        if self.shape == "cosine":
-            return math.pi / 2.0
-        if self.shape == "linear":
-            return 1.0
-        if self.shape == "exp":
-            return self.k * math.exp(self.k) / math.expm1(self.k)
-        return self.k / math.log1p(self.k)
+        return SCALINGS[self.shape].peak_rate(self.k)
 
 
 @dataclass(frozen=True)
