@@ -82,6 +82,7 @@ class EndpointForm:
         own = {self.start_key} | ({self.end_key} if self.end_key else set())
         return frozenset(own | ({self.param.key} if self.param else set()))
 
+    @property
     def value_keys(self) -> tuple[str, ...]:
         """The keys that say a segment is written in this form."""
         return (self.start_key, self.end_key) if self.end_key else (self.start_key,)
@@ -258,8 +259,8 @@ FAMILIES: dict[str, CurveFamily] = {f.name: f for f in (
         "sine", "a + (b − a)·sin 2πns: 0.25 = quarter sine, 0.5 = there and back",
         EndpointForm(curves.w_sine, curves.SineTo, Param("cycles", ParamKind.POSITIVE, 0.25)),
         PaperForm(_PERIODIC, _periodic(False), "center + amplitude·sin(2πt/period + phase)"),
-        Unsupported("a back-and-forth swing is fitted as cosine cycles, which start at rest; a sine's swing "
-                    "past its start would only compete with them"),
+        Unsupported("its quarter sine is the fast-then-slow ease that power and log fit already, and its "
+                    "longer swings go past its start value; cosine cycles fit back-and-forth motion"),
         Unsupported(_NOT_A_MOVE),
     ),
     CurveFamily(

@@ -346,21 +346,19 @@ def read_segment(f: Fields, prev_end: float) -> curves.Segment:
     form, paper = family.form, family.paper
     if isinstance(form, PointsForm):
         return _read_points(f, form, prev_end)
-    by_values = paper is None or any(f.has(k) for k in form.value_keys())
-    if paper is not None:
-        in_paper = any(f.has(k) for k in family.paper_only)
-        if by_values and in_paper:
+    in_paper = paper is not None and any(f.has(k) for k in family.paper_only)
+    if paper is None or any(f.has(k) for k in form.value_keys):
+        if in_paper:
             mixed = sorted(k for k in f.data if k in family.paper_only)
             raise f.error(f"{shape} segment mixes the end-point form (from/to) with the paper form "
                           f"({', '.join(mixed)}); use one", mixed[0])
-        if not by_values and not in_paper:
-            raise f.error(f"{shape} segment needs `to:` (end-point form: from, to, duration) or the paper's "
-                          f"parameters ({', '.join(sorted(paper.keys))})")
-    f.reject_unknown((form.keys if by_values or paper is None else paper.keys) | BASE_KEYS)
-    duration = _duration(f)
-    if by_values or paper is None:
-        return _read_endpoint(f, shape, form, prev_end, duration)
-    return _read_paper(f, shape, paper, duration)
+        f.reject_unknown(form.keys | BASE_KEYS)
+        return _read_endpoint(f, shape, form, prev_end, _duration(f))
+    if not in_paper:
+        raise f.error(f"{shape} segment needs `to:` (end-point form: from, to, duration) or the paper's "
+                      f"parameters ({', '.join(sorted(paper.keys))})")
+    f.reject_unknown(paper.keys | BASE_KEYS)
+    return _read_paper(f, shape, paper, _duration(f))
 
 
 def _duration(f: Fields) -> float:
