@@ -84,7 +84,7 @@ def time_grid(total: float, rate: float) -> np.ndarray:
 
 def passes_of(motion: Motion) -> int:
     """How many passes a render covers: ``repeat`` of them (one for a looping motion)."""
-    return 1 if getattr(motion, "loop", False) else int(getattr(motion, "repeat", 1) or 1)
+    return 1 if motion.loop else max(1, int(motion.repeat))
 
 
 def motion_time(t: np.ndarray, duration: float, passes: int) -> np.ndarray:
