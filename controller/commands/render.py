@@ -1,5 +1,6 @@
-"""``handctl render GESTURE [--hand HAND] [--rate HZ] [--out FILE.csv] [--video FILE.mp4|.gif]``: the motion
-as a CSV, offline; or as a video of the hand (docs/physics.md)."""
+"""``handctl render GESTURE [--hand HAND] [--rate HZ] [--out FILE.csv|.npz|.parquet] [--video FILE.mp4|.gif]``:
+the motion as a CSV (or the same columns as .npz or .parquet, by the suffix), offline; or as a video of
+the hand (docs/physics.md)."""
 from __future__ import annotations
 
 import argparse
@@ -16,7 +17,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("gesture", metavar="GESTURE", help="gesture or sequence file (YAML)")
     p.add_argument("--hand", metavar="HAND", help="hand config (default: configs/hand.yaml)")
     p.add_argument("--rate", metavar="HZ", type=float, default=100.0, help="samples per second (default 100)")
-    p.add_argument("--out", metavar="FILE.csv", help="write here instead of standard output")
+    p.add_argument("--out", metavar="FILE.csv|.npz|.parquet",
+                   help="write here instead of standard output (CSV); .npz or .parquet: the same columns, "
+                        "unrounded, in numpy's or Parquet's format (.parquet needs the [parquet] extra)")
     add_ignore_missing(p)
     p.add_argument("--video", metavar="FILE.mp4|.gif",
                    help="draw the hand instead, offscreen, into a video (the [video] extra; --rate is its fps)")
@@ -32,15 +35,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from controller.commands._validation import print_warnings
     from controller.formats.safe_write import AtomicFile, Overwrite, check_destination
+    from controller.formats.tables import TableFormat, table_format
     from controller.model.handfile import load_hand_arg
     from controller.model.pose import Pose
     from controller.motion.load import load_motion
-    from controller.motion.render import check_rate, render, write_csv
+    from controller.motion.render import check_rate, render, write_csv, write_output
 
     check_rate(args.rate)
     if args.video:
         return _video(args)
+    fmt = TableFormat.CSV
     if args.out:
+        fmt = table_format(args.out, "--out")
         check_destination(args.out, Overwrite.REPLACE, flag="--out")
     hand = load_hand_arg(args.hand)
     motion = load_motion(args.gesture, hand, ignore_missing=args.ignore_missing)
@@ -48,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
     rendered = render(motion, Pose(hand, motion.given), rate=args.rate)
     if args.out:
         try:
-            with AtomicFile(args.out, Overwrite.REPLACE, flag="--out") as out:
-                write_csv(rendered, out.text)
+            with AtomicFile(args.out, Overwrite.REPLACE, flag="--out", binary=True) as out:
+                write_output(rendered, out.binary, fmt)
         except OSError as err:
             raise UserError(f"cannot write {args.out}: {err.strerror}") from None
         replaced = " (replaced the previous file)" if out.replaced else ""

@@ -1,4 +1,5 @@
-"""Offline render of a motion: u, θ (after the dip rule and constraints) on a time grid, and its CSV.
+"""Offline render of a motion: u, θ (after the dip rule and constraints) on a time grid, and its CSV
+(or the same columns as .npz / .parquet).
 
 The CSV (docs/design.md §4) has ``t`` then ``<channel>.u`` and ``<channel>.deg`` for every channel of
 the hand, in its order, after constraints (``.u`` is the contraction that the constrained angle corresponds to,
@@ -8,12 +9,15 @@ is not a whole number of periods, so the final posture is always in the file.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
 from controller.errors import UserError
+from controller.formats.decimals import Column, iter_format_rows
+from controller.formats.tables import TableFormat, write_table
 from controller.names import CHANNELS
 
 if TYPE_CHECKING:
@@ -122,20 +126,37 @@ def csv_header(channels: tuple[str, ...] = CHANNELS) -> list[str]:
     return ["t"] + [f"{c}.{kind}" for c in channels for kind in ("u", "deg")]
 
 
+def columns(r: Rendered) -> dict[str, np.ndarray]:
+    """The CSV's columns by its header names (the binary formats hold these, unrounded)."""
+    out = {"t": r.t}
+    for j, c in enumerate(r.channels):
+        out[f"{c}.u"] = r.u[:, j]
+        out[f"{c}.deg"] = r.theta[:, j]
+    return out
+
+
+def csv_blocks(r: Rendered) -> Iterator[bytes | bytearray]:
+    """The CSV as ASCII bytes, header first, then a block of rows at a time: ``%.6f`` for t and u,
+    ``%.4f`` for degrees, byte for byte (``controller.formats.decimals``)."""
+    yield (",".join(csv_header(r.channels)) + "\n").encode("ascii")
+    k = len(r.channels)
+    order = [(0, 0)] + [cell for j in range(k) for cell in ((1, j), (2, j))]
+    yield from iter_format_rows([Column(r.t[:, None], 6), Column(r.u, 6), Column(r.theta, 4)], order)
+
+
 def write_csv(r: Rendered, out: IO[str]) -> None:
-    """Write the render CSV (header + one row per sample)."""
-    n = r.t.shape[0]
-    table = np.empty((n, 1 + 2 * len(r.channels)))
-    table[:, 0] = r.t
-    table[:, 1::2] = r.u
-    table[:, 2::2] = r.theta
-    row_format = ",".join(["%.6f"] + ["%.6f", "%.4f"] * len(r.channels))
-    out.write(",".join(csv_header(r.channels)) + "\n")
-    block = 4096
-    for start in range(0, n, block):
-        chunk = table[start:start + block]
-        out.write("\n".join(row_format % tuple(row) for row in chunk.tolist()))
-        out.write("\n")
+    """Write the render CSV (header + one row per sample) to a text stream."""
+    for block in csv_blocks(r):
+        out.write(block.decode("ascii"))
+
+
+def write_output(r: Rendered, out: IO[bytes], fmt: TableFormat) -> None:
+    """Write the render to a binary stream as CSV, .npz or .parquet (``controller.formats.tables``)."""
+    if fmt is TableFormat.CSV:
+        for block in csv_blocks(r):
+            out.write(block)
+    else:
+        write_table(out, fmt, columns(r))
 
 
 def clips(r: Rendered, tolerance_deg: float = CLIP_TOLERANCE_DEG) -> list[Clip]:
