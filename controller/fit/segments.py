@@ -62,6 +62,8 @@ FIRST_PROBE = 12                      # samples: the first segment length the se
 PLACE_CANDIDATES = 16                 # breakpoint positions tried per window
 SLOPE_STEP_U = 1e-3                   # finite-difference step for dθ/du (LS weights only)
 RESOLUTION_DEG = 0.01                 # angle differences below this do not tell two curves apart
+MEMO_FITS = 20_000                    # segment fits a channel's search remembers (a few MB)
+DENSE_REFINE_PARAMS = 64              # above this many parameters the joint refinement goes sparse (LSMR)
 
 ThetaOfU = Callable[[np.ndarray], np.ndarray]
 
@@ -153,6 +155,9 @@ ORDER: tuple[str, ...] = tuple(FAMILIES)                                  # simp
 # For breakpoint placement: the families without a multimodal search over q (the cheap ones).
 PLACE_ORDER: tuple[str, ...] = tuple(name for name, f in FAMILIES.items() if not f.grid)
 UNSHAPED: tuple[str, ...] = tuple(name for name, f in FAMILIES.items() if not f.has_shape)   # closed form
+# The families whose w(s; q) is monotone in s for every q in their bounds (those without a multimodal
+# search over q: a periodic family turns); tests/sequences/test_seq_fit.py checks it for each.
+MONOTONE: frozenset[str] = frozenset(name for name, f in FAMILIES.items() if not f.grid)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -181,6 +186,20 @@ def local_peak(residuals: np.ndarray) -> float:
     csum = np.concatenate(([0.0], np.cumsum(r)))
     means = (csum[PEAK_WINDOW:] - csum[:-PEAK_WINDOW]) / PEAK_WINDOW
     return float(np.max(np.abs(means)))
+
+
+def monotone_miss(theta: np.ndarray) -> float:
+    """A lower bound of the mean |angle error| of any monotone curve through the samples.
+
+    A non-decreasing curve g meets samples θ_i > θ_j (i < j) with |θ_i − g_i| + |θ_j − g_j| ≥ θ_i − θ_j,
+    so its mean error is at least the largest drop over the count; a non-increasing one, the largest
+    rise. A curve of a monotone family in u is monotone in θ too (θ(u) increases with u)."""
+    n = theta.shape[0]
+    if n < 2:
+        return 0.0
+    drop = float(np.max(np.maximum.accumulate(theta) - theta))
+    rise = float(np.max(theta - np.minimum.accumulate(theta)))
+    return min(drop, rise) / n
 
 
 def passes(fit: SegmentFit, tolerance_deg: float) -> bool:
@@ -234,9 +253,9 @@ class _Moments:
 
         Three dot products per shape: the normal equations and the SSE are sums of moments."""
         gw = self.g2 * w
-        s_w = float(np.sum(gw))
-        s_ww = float(np.dot(gw, w))
-        s_wy = float(np.dot(gw, self.y))
+        s_w = float(gw.sum())
+        s_ww = float(gw.dot(w))
+        s_wy = float(gw.dot(self.y))
         spp = self.s_g - 2.0 * s_w + s_ww
         spw = s_w - s_ww
         spy = self.s_gy - s_wy
@@ -255,8 +274,8 @@ class _Moments:
 def _judge(name: str, a: float, b: float, q: float, w: np.ndarray, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
     model = (1.0 - w) * a + w * b
     dtheta = x.theta - theta_of_u(model)
-    return SegmentFit(name, a, b, q, float(np.mean(np.abs(x.y - model) * x.c)), float(np.dot(dtheta, dtheta)),
-                      float(np.mean(np.abs(dtheta))), local_peak(dtheta))
+    return SegmentFit(name, a, b, q, float((np.abs(x.y - model) * x.c).mean()), float(dtheta.dot(dtheta)),
+                      float(np.abs(dtheta).mean()), local_peak(dtheta))
 
 
 def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
@@ -306,13 +325,20 @@ def best_fit(x: Samples, theta_of_u: ThetaOfU, tol: float, first_passing: bool =
     whether a segment is feasible, at a fraction of the cost.
     """
     fits: list[SegmentFit] = []
+    # A monotone family cannot pass where the samples turn by more than the tolerance allows
+    # (``monotone_miss``); asked only whether some family passes, those are not tried.
+    hopeless = first_passing and monotone_miss(x.theta) > tol
     for name in order:
         if FAMILIES[name].has_shape and x.y.shape[0] < 4:
             continue                         # three parameters need more than three samples
+        if hopeless and name in MONOTONE:
+            continue
         f = fit_segment(FAMILIES[name], x, theta_of_u)
         if first_passing and passes(f, tol):
             return f
         fits.append(f)
+    if not fits:                              # every family skipped as hopeless: one (failing) fit
+        fits.append(fit_segment(FAMILIES[order[0]], x, theta_of_u))
     passing = [f for f in fits if passes(f, tol)]
     if not passing:
         return min(fits, key=lambda f: f.sse_deg)
@@ -403,6 +429,7 @@ class _Series:
         # Angle noise is Gaussian-like: σ = 1.4826 × median |residual|, E|noise| = 0.7979 σ.
         self.noise_deg = 0.7979 * 1.4826 * float(np.median(resid)) if resid.size else 0.0
         self.tolerance = max(tolerance, NOISE_MARGIN * self.noise_deg)
+        self._memo: dict[tuple[int, int, bool, tuple[str, ...]], SegmentFit] = {}
 
     def samples(self, i: int, j: int) -> Samples:
         span = self.t[j] - self.t[i]
@@ -411,7 +438,15 @@ class _Series:
         return Samples(s, self.y[sl], self.c[sl], self.g[sl], self.theta[sl])
 
     def best(self, i: int, j: int, first_passing: bool = False, order: tuple[str, ...] = ORDER) -> SegmentFit:
-        return best_fit(self.samples(i, j), self.theta_of_u, self.tolerance, first_passing, order)
+        """``best_fit`` of samples i..j (remembered: the searches ask for some stretches again)."""
+        key = (i, j, first_passing, order)
+        fit = self._memo.get(key)
+        if fit is None:
+            fit = best_fit(self.samples(i, j), self.theta_of_u, self.tolerance, first_passing, order)
+            if len(self._memo) >= MEMO_FITS:
+                self._memo.clear()
+            self._memo[key] = fit
+        return fit
 
     def feasible(self, i: int, j: int) -> bool:
         return passes(self.best(i, j, first_passing=True), self.tolerance)
@@ -421,6 +456,7 @@ class _Series:
         out = object.__new__(_Series)
         out.__dict__.update(self.__dict__)
         out.t = -self.t[::-1]
+        out._memo = {}
         for name in ("y", "theta", "c", "g"):
             setattr(out, name, getattr(self, name)[::-1])
         return out
@@ -435,9 +471,8 @@ def greedy_breaks(series: _Series) -> list[int]:
     breaks = [0]
     i = 0
     while i < n - 1:
-        if series.feasible(i, n - 1):
-            breaks.append(n - 1)
-            break
+        # Galloping first, the whole remainder only once the gallop reaches it: the same breaks as
+        # trying the remainder first, without a fit over all the samples left at every break.
         good, bad = i + 1, n - 1              # two samples always fit (a line through them)
         probe = i + FIRST_PROBE
         while probe < bad:
@@ -446,6 +481,10 @@ def greedy_breaks(series: _Series) -> list[int]:
                 probe = i + 2 * (probe - i)
             else:
                 bad = probe
+                break
+        else:
+            if series.feasible(i, n - 1):
+                breaks.append(n - 1)
                 break
         while bad - good > 1:
             mid = (good + bad) // 2
@@ -503,14 +542,13 @@ def _place_order(family: str) -> tuple[str, ...]:
 def merge_breaks(series: _Series, breaks: list[int]) -> list[int]:
     """Drop interior breaks whose two neighbouring segments one curve fits within tolerance."""
     breaks = list(breaks)
-    changed = True
-    while changed and len(breaks) > 2:
-        changed = False
-        for k in range(1, len(breaks) - 1):
-            if series.feasible(breaks[k - 1], breaks[k + 1]):
-                del breaks[k]
-                changed = True
-                break
+    k = 1
+    while k < len(breaks) - 1:
+        if series.feasible(breaks[k - 1], breaks[k + 1]):
+            del breaks[k]
+            k = max(1, k - 1)        # only the pair before the merge changed; those before it still fail
+        else:
+            k += 1
     return breaks
 
 
@@ -608,6 +646,67 @@ class _Layout:
         return u, jac
 
 
+    def model_sparse(self, x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, Any]:
+        """``model(x, t, jacobian=True)`` with ∂u/∂x as a sparse matrix (CSR): each sample depends on
+        its segment's parameters and on the few that its start value inherits, so a curve of many
+        segments has a Jacobian of a few entries per row. The entries are those of ``model``."""
+        from scipy import sparse
+
+        b_at, q_at, t_at = self.index()
+        a_s, bs, qs, bounds = self.unpack(x)
+        n, p = t.shape[0], x.shape[0]
+        u = np.empty(n)
+        rows: list[np.ndarray] = []
+        cols: list[np.ndarray] = []
+        vals: list[np.ndarray] = []
+        da: dict[int, float] = {0: 1.0}        # ∂a_i/∂x, its nonzero entries
+        cuts = [0, *np.searchsorted(t, np.array(bounds[1:-1]), side="right").tolist(), n]
+        last = len(self.families) - 1
+        for i, fam in enumerate(self.families):
+            k0, k1 = cuts[i], cuts[i + 1]
+            dur = max(bounds[i + 1] - bounds[i], 1e-9)
+            a, b, q = a_s[i], bs[i], qs[i]
+            if k1 > k0:
+                s = np.clip((t[k0:k1] - bounds[i]) / dur, 0.0, 1.0)
+                w = fam.w(s, q)
+                u[k0:k1] = (1.0 - w) * a + w * b
+                block: list[tuple[int, np.ndarray]] = []
+                if fam.holds:
+                    block += [(c, np.full(k1 - k0, v)) for c, v in da.items()]
+                else:
+                    block += [(c, (1.0 - w) * v) for c, v in da.items()]
+                    block.append((_known(b_at[i]), w))
+                    dws, dwq = fam.dw(s, q)
+                    if q_at[i] is not None:
+                        block.append((_known(q_at[i]), (b - a) * dwq * q))
+                    if i > 0:
+                        block.append((t_at[i - 1], (b - a) * dws * (s - 1.0) / dur))
+                    if i < last:
+                        block.append((t_at[i], (b - a) * dws * (-s) / dur))
+                span = np.arange(k0, k1)
+                for c, v in block:
+                    rows.append(span)
+                    cols.append(np.full(k1 - k0, c))
+                    vals.append(v)
+            if not fam.holds:
+                w1 = fam.end_weight(q)
+                nxt = {c: (1.0 - w1) * v for c, v in da.items()}
+                bi = _known(b_at[i])
+                nxt[bi] = nxt.get(bi, 0.0) + w1
+                if q_at[i] is not None:
+                    qi = _known(q_at[i])
+                    nxt[qi] = nxt.get(qi, 0.0) + (b - a) * fam.d_end_weight(q) * q
+                da = {c: v for c, v in nxt.items() if v != 0.0}
+        jac = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, p))
+        return u, jac
+
+
+def _known(index: int | None) -> int:
+    """A parameter position the family guarantees (a non-hold has b, a shaped family q)."""
+    assert index is not None
+    return index
+
+
 def _refine(series: _Series, breaks_t: list[float], fits: list[SegmentFit]) -> list[FittedSegment]:
     """Joint least squares of the continuous curve (values, shapes, breakpoints), in angle, with an
     analytic Jacobian (one model evaluation per iteration instead of one per parameter)."""
@@ -642,18 +741,32 @@ def _refine(series: _Series, breaks_t: list[float], fits: list[SegmentFit]) -> l
     def residuals(x: np.ndarray) -> np.ndarray:
         return theta - series.theta_of_u(layout.model(x, t)[0])
 
+    def slope_of(u: np.ndarray) -> np.ndarray:
+        up, down = np.clip(u + h, 0.0, 1.0), np.clip(u - h, 0.0, 1.0)
+        return (series.theta_of_u(up) - series.theta_of_u(down)) / np.maximum(up - down, 1e-300)
+
     def jacobian(x: np.ndarray) -> np.ndarray:
         # r = θ − Θ(u(x)): ∂r/∂x = −Θ'(u)·∂u/∂x, Θ' by a central difference of the exact kinematics.
         u, du = layout.model(x, t, jacobian=True)
-        up, down = np.clip(u + h, 0.0, 1.0), np.clip(u - h, 0.0, 1.0)
-        slope = (series.theta_of_u(up) - series.theta_of_u(down)) / np.maximum(up - down, 1e-300)
         assert du is not None     # asked for with jacobian=True
-        return -slope[:, None] * du
+        return -slope_of(u)[:, None] * du
+
+    def sparse_jacobian(x: np.ndarray) -> Any:
+        from scipy import sparse
+
+        u, du = layout.model_sparse(x, t)
+        return sparse.diags(-slope_of(u)) @ du
 
     # Plain least squares in angle (the maximum-likelihood fit for Gaussian angle noise). A robust loss
     # would treat the few samples of a fast onset as outliers and let a breakpoint slide past them.
-    res = opt.least_squares(residuals, x0a, jac=jacobian, bounds=(lo_a, hi_a), x_scale="jac", ftol=1e-5,
-                            xtol=1e-5, gtol=1e-5, max_nfev=20 * len(x0a) + 20)
+    # A curve of many segments (a long, busy recording) has a sparse Jacobian: its dense SVD would
+    # cost O(samples × parameters²) time and O(samples × parameters) memory, so it goes to LSMR.
+    if len(x0a) <= DENSE_REFINE_PARAMS:
+        res = opt.least_squares(residuals, x0a, jac=jacobian, bounds=(lo_a, hi_a), x_scale="jac", ftol=1e-5,
+                                xtol=1e-5, gtol=1e-5, max_nfev=20 * len(x0a) + 20)
+    else:
+        res = opt.least_squares(residuals, x0a, jac=sparse_jacobian, bounds=(lo_a, hi_a), x_scale="jac",
+                                ftol=1e-5, xtol=1e-5, gtol=1e-5, max_nfev=20 * len(x0a) + 20, tr_solver="lsmr")
     refined, start = layout.segments(res.x), layout.segments(x0a)
     # Keep the refinement only if it is no worse, overall and segment by segment.
     if _worst_excess(series, refined)[1] <= max(_worst_excess(series, start)[1], 1.0) and \
@@ -790,14 +903,14 @@ class RecordingFit:
 
 
 def channel_theta_of_u(kinematics: Kinematics | MixedKinematics, index: int, u0: np.ndarray) -> ThetaOfU:
-    """The exact u → θ map of one channel (``kinematics.theta_deg`` works on all 15 at once)."""
-    base = np.asarray(u0, dtype=float)
+    """The exact u → θ map of one channel: that joint's own kinematics, the same formula on one row
+    (``u0``, the other channels' values, does not enter: each joint's angle is its own u's)."""
+    from controller.model.linear import make_kinematics
+
+    one = make_kinematics([kinematics.joints[index]])
 
     def theta_of_u(u: np.ndarray) -> np.ndarray:
-        full = np.empty((u.shape[0], base.shape[0]))
-        full[:] = base
-        full[:, index] = u
-        return np.asarray(kinematics.theta_deg(full), dtype=float)[:, index]
+        return np.asarray(one.theta_deg_rows(np.asarray(u, dtype=float)[None, :]), dtype=float)[0]
 
     return theta_of_u
 
