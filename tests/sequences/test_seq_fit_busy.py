@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 import pytest
+from floats import assert_close
 
 from controller.fit import segments as fitting
 from controller.fit.segments import FAMILIES, MONOTONE, channel_theta_of_u, fit_channel, monotone_miss
 from controller.model.hand import load_hand
 from controller.names import CHANNEL_INDEX
-from floats import assert_close
 
 pytest.importorskip("scipy", reason="fitting needs the [fit] extra (scipy)")
 
