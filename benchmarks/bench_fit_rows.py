@@ -1,15 +1,18 @@
-"""`handctl fit` on long recordings: wall time and peak RSS for 10^6 and 10^7 rows, beside a baseline.
+"""`handctl fit` on long recordings: wall time and peak RSS for 10^6 and 10^7 rows of a smooth motion and
+10^6 rows of a busy one (a sawtooth of 500 cycles: ~1,000 corners), beside a baseline.
 
 Each run is a fresh ``python -m controller fit`` process; its peak RSS comes from ``os.wait4``. The
 baseline is the same command run from a ``git archive`` of ``--baseline REF`` (default: the commit
 before fit decimated long recordings), in the same run, so both see the same machine load. The
 recording is a shipped gesture's index.mcp and index.pip (rendered, slowed to N × 10 µs, plus 0.1°
 noise) sampled N times, written once per N into the work directory (about 22 bytes a row: 10^7 rows stay
-under fit's 256 MiB file cap). Children get an address-space limit (``--limit-gb``) so a baseline that
+under fit's 256 MiB file cap). The sawtooth is index.mcp between 10° and 60°, 2 s a cycle at 1 kHz, plus
+0.1° noise: its fit is bounded by the corners, not by the rows (issue 29 item 4: ≤ 10 s, ≤ 200 MB). Children get an address-space limit (``--limit-gb``) so a baseline that
 runs away fails with MemoryError instead of pushing the machine into swap.
 
     .venv/bin/python benchmarks/bench_fit_rows.py                 # 10^6 and 10^7 rows
     .venv/bin/python benchmarks/bench_fit_rows.py --rows 1000000 --baseline HEAD~3
+    .venv/bin/python benchmarks/bench_fit_rows.py --rows --sawtooth-rows 1000000 --timeout 300
 """
 from __future__ import annotations
 
@@ -35,6 +38,7 @@ class Run:
     peak_mb: float
     code: int
     last_line: str
+    eps: str = ""            # "index.mcp 0.13%, ...": the ε column of fit's table
 
 
 def write_recording(path: Path, rows: int, seed: int = 1) -> None:
@@ -64,6 +68,22 @@ def write_recording(path: Path, rows: int, seed: int = 1) -> None:
             pip = np.interp(t * (own / duration), r.t, pip_ref) + rng.normal(0, 0.1, k.size)
             cells = zip(t.tolist(), mcp.tolist(), pip.tolist(), strict=True)
             fh.write("\n".join(f"{a:.6f},{b:.2f},{c:.2f}" for a, b, c in cells))
+            fh.write("\n")
+
+
+def write_sawtooth(path: Path, rows: int, cycles: int = 500, seed: int = 1) -> None:
+    """index.mcp as a triangle wave of ``cycles`` cycles over ``rows`` samples at 1 kHz, plus 0.1° noise."""
+    rng = np.random.default_rng(seed)
+    chunk = 1_000_000
+    period = rows / cycles                    # samples a cycle
+    with open(path, "w", encoding="ascii") as fh:
+        fh.write("t,index.mcp.deg\n")
+        for start in range(0, rows, chunk):
+            k = np.arange(start, min(rows, start + chunk))
+            phase = (k / period) % 1.0
+            tri = np.where(phase < 0.5, 2.0 * phase, 2.0 - 2.0 * phase)
+            theta = 10.0 + 50.0 * tri + rng.normal(0, 0.1, k.size)
+            fh.write("\n".join(f"{a:.6f},{b:.2f}" for a, b in zip((k * 1e-3).tolist(), theta.tolist(), strict=True)))
             fh.write("\n")
 
 
@@ -97,7 +117,9 @@ def run_fit(tree: Path, recording: Path, out: Path, limit_gb: float, timeout_s: 
     if seconds > timeout_s:
         last = f"killed after {timeout_s:g} s"
     first = next((line for line in lines if line.startswith(("fitted", "decimated"))), last)
-    return Run(seconds, usage.ru_maxrss / 1024.0, code, first if code == 0 else last)
+    eps = ", ".join(f"{parts[0]} {parts[2]}" for parts in (line.split() for line in lines)
+                    if len(parts) > 2 and parts[2].endswith("%") and "." in parts[0])
+    return Run(seconds, usage.ru_maxrss / 1024.0, code, first if code == 0 else last, eps)
 
 
 def baseline_tree(ref: str, into: Path) -> Path:
@@ -110,7 +132,10 @@ def baseline_tree(ref: str, into: Path) -> Path:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--rows", type=int, nargs="+", default=[1_000_000, 10_000_000])
+    parser.add_argument("--rows", type=int, nargs="*", default=[1_000_000, 10_000_000],
+                        help="rows of the smooth recording(s); none to skip them")
+    parser.add_argument("--sawtooth-rows", type=int, nargs="*", default=[1_000_000],
+                        help="rows of the sawtooth recording(s) (500 cycles); none to skip")
     parser.add_argument("--baseline", default="db6c22f", help="git ref to compare with ('' for none)")
     parser.add_argument("--limit-gb", type=float, default=4.0, help="address-space limit per fit process")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds before a fit is killed")
@@ -124,14 +149,18 @@ def main() -> int:
         if args.baseline:
             trees.insert(0, (f"baseline {args.baseline}", baseline_tree(args.baseline, Path(tmp))))
         print(f"{'rows':>10}  {'code':<22} {'wall s':>8} {'peak MB':>8} {'exit':>4}  first line")
-        for rows in args.rows:
-            recording = work / f"fit-{rows}.csv"
+        cases = [(rows, "", write_recording) for rows in args.rows]
+        cases += [(rows, "sawtooth ", write_sawtooth) for rows in args.sawtooth_rows]
+        for rows, label, writer in cases:
+            recording = work / f"fit-{label.strip() or 'smooth'}-{rows}.csv"
             if not recording.exists():
-                write_recording(recording, rows)
+                writer(recording, rows)
             for name, tree in trees:
                 run = run_fit(tree, recording, work / "fitted.yaml", args.limit_gb, args.timeout)
-                print(f"{rows:>10}  {name:<22} {run.seconds:>8.1f} {run.peak_mb:>8.0f} {run.code:>4}  "
+                print(f"{label}{rows:>10}  {name:<22} {run.seconds:>8.1f} {run.peak_mb:>8.0f} {run.code:>4}  "
                       f"{run.last_line[:110]}", flush=True)
+                if run.code == 0 and run.eps:
+                    print(f"{'':>10}  {'':<22} ε (eq. 9) per channel: {run.eps}", flush=True)
     return 0
 
 

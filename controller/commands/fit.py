@@ -1,4 +1,4 @@
-"""``handctl fit RECORDING.csv --out GESTURE.yaml [--hand HAND] [--tolerance DEG] [--max-eps PCT]``.
+"""``handctl fit RECORDING.csv|.npz|.parquet --out GESTURE.yaml [--hand HAND] [--tolerance DEG] [--max-eps PCT]``.
 
 Fits a spectrum (the paper's curve families, fewest segments within tolerance) to joint angles
 measured over time, writes it as a gesture file, renders that file back through the hand model, and
@@ -21,7 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "<channel>.deg columns of the hand's channels), with breakpoints found automatically and the "
                                    "fewest segments within tolerance; write the spectrum as a gesture file and "
                                    "report the error ε of the paper's eq. (9) per channel.")
-    p.add_argument("recording", metavar="RECORDING.csv", help="measured joint angles over time")
+    p.add_argument("recording", metavar="RECORDING.csv",
+                   help="measured joint angles over time: CSV, or the same columns as .npz or .parquet")
     p.add_argument("--out", metavar="GESTURE.yaml", required=True, help="where to write the fitted gesture")
     p.add_argument("--hand", metavar="HAND", help="hand config (default: configs/hand.yaml)")
     p.add_argument("--tolerance", metavar="DEG", type=float, default=None,
@@ -48,6 +49,7 @@ def parse_fraction(text: str, flag: str) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
+    from controller.fit.binary import is_binary_recording, load_binary_recording
     from controller.fit.recording import load_recording
     from controller.fit.segments import DEFAULT_TOLERANCE_DEG, fit_recording
     from controller.fit.write import default_name, gesture_text, render_check
@@ -62,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     max_eps = parse_fraction(args.max_eps, "--max-eps") if args.max_eps is not None else None
     safe_write.check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     hand = load_hand_arg(args.hand)
-    recording = load_recording(args.recording, tuple(getattr(hand, "channels", ()) or ()) or CHANNELS)
+    channels = tuple(getattr(hand, "channels", ()) or ()) or CHANNELS
+    load = load_binary_recording if is_binary_recording(args.recording) else load_recording
+    recording = load(args.recording, channels)
     fit = fit_recording(recording, hand, tolerance)
     name = args.name or default_name(args.out)
     description = args.description or f"Fitted from {os.path.basename(args.recording)} by handctl fit."
