@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.model import tickcode
+
 MIN_RANGE_DEG = 0.01   # smallest non-zero range: below it the linear maps underflow (a typo, not a hand)
 RAD2DEG = 180.0 / math.pi
 DEG2RAD = math.pi / 180.0
@@ -113,6 +115,11 @@ class Kinematics:
         tmax = [j.theta_max_deg for j in joints]
         self._tick = tuple(zip(u0, rate, two_ell0, inv4ab, tmin, tmax, strict=False))
         self._tick_inv = tuple(zip(u0, inv_rate, ell0, ell0_sq, four_ab, tdiv, tmin, tmax, strict=False))
+        self.tick_constants: tuple[tickcode.Chord, ...] = tuple(
+            tickcode.Chord(*c) for c in zip(u0, rate, two_ell0, inv4ab, inv_rate, ell0, ell0_sq, four_ab, tdiv,
+                                           tmin, tmax, strict=True))
+        self._theta_tick = tickcode.theta_tick_fn(self.tick_constants)
+        self._u_tick = tickcode.u_tick_fn(self.tick_constants)
         col = lambda v: np.array(v, dtype=float)[:, None]  # noqa: E731  (15, 1): broadcasts along time
         self._u0 = col(u0)
         self._rate = col(rate)
@@ -213,8 +220,18 @@ class Kinematics:
         return rows
 
     # -- scalar tick path ---------------------------------------------------------------------
+    # The formulas below as straight-line code, one function per hand (``controller.model.tickcode``):
+    # the same operations on the same constants, so the same values, in about half the time.
     def theta_deg_tick(self, u: Sequence[float]) -> list[float]:
         """15 contractions → 15 angles (deg), plain floats; the same formulas as ``theta_deg``."""
+        return self._theta_tick(u)
+
+    def u_from_theta_tick(self, theta_deg: Sequence[float]) -> list[float]:
+        """15 angles (deg) → 15 contractions, plain floats; the same formulas as ``u_from_theta``."""
+        return self._u_tick(theta_deg)
+
+    def theta_deg_tick_loop(self, u: Sequence[float]) -> list[float]:
+        """``theta_deg_tick`` as a loop over the joints (the reference the generated code follows)."""
         check_tick_values(u, len(self._tick), "u")
         asin, sqrt, k = math.asin, math.sqrt, 2.0 * RAD2DEG
         # one comprehension (no per-joint calls): d = chord shortening, q = sin²(θ/2)
@@ -224,8 +241,8 @@ class Kinematics:
                 for d in (((v if v < 1.0 else 1.0) - u0) * rate,)
                 for q in (d * (two_ell0 - d) * inv4ab,)]
 
-    def u_from_theta_tick(self, theta_deg: Sequence[float]) -> list[float]:
-        """15 angles (deg) → 15 contractions, plain floats; the same formulas as ``u_from_theta``."""
+    def u_from_theta_tick_loop(self, theta_deg: Sequence[float]) -> list[float]:
+        """``u_from_theta_tick`` as a loop over the joints (the reference the generated code follows)."""
         check_tick_values(theta_deg, len(self._tick_inv), "theta")
         tan, sqrt, half = math.tan, math.sqrt, 0.5 * DEG2RAD
         return [((r if (r := u0 + q / (ell0 + sqrt(ell0_sq - q)) * inv_rate) < 1.0 else 1.0) if t < tmax else 1.0) if t >= 0.0

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.model import tickcode
 from controller.model.kinematics import JointGeometry, Kinematics, check_tick_values
 
 
@@ -125,6 +126,17 @@ class MixedKinematics:
         self._tick = tuple((i, *c, j.up, j.down) for i, c, j in zip(self._lin, consts, lin, strict=False))
         self._tick_inv = tuple((i, *c, j.inv_up, j.inv_down) for i, c, j in zip(self._lin, consts, lin, strict=False))
         self._all_linear = not chord
+        # the tick path as straight-line code (controller.model.tickcode), chord and linear joints alike
+        chord_consts = iter(self._inner.tick_constants if self._inner is not None else ())
+        plan: list[tickcode.Chord | tickcode.Linear] = []
+        for j in joints:
+            if isinstance(j, JointGeometry):
+                plan.append(next(chord_consts))
+            else:
+                plan.append(tickcode.Linear(j.u0, j.neutral_deg, j.theta_min_deg, j.theta_max_deg, j.up, j.down,
+                                              j.inv_up, j.inv_down))
+        self._theta_tick = tickcode.theta_tick_fn(plan)
+        self._u_tick = tickcode.u_tick_fn(plan)
 
     # -- vectorized ---------------------------------------------------------------------------
     def theta_deg(self, u: np.ndarray | Sequence[float]) -> np.ndarray:
@@ -190,6 +202,14 @@ class MixedKinematics:
 
     # -- scalar tick path ---------------------------------------------------------------------
     def theta_deg_tick(self, u: Sequence[float]) -> list[float]:
+        """The tick path (generated code: the formulas of ``theta_deg_tick_loop``, joint by joint)."""
+        return self._theta_tick(u)
+
+    def u_from_theta_tick(self, theta: Sequence[float]) -> list[float]:
+        """The tick path's inverse (generated code: the formulas of ``u_from_theta_tick_loop``)."""
+        return self._u_tick(theta)
+
+    def theta_deg_tick_loop(self, u: Sequence[float]) -> list[float]:
         check_tick_values(u, len(self.joints), "u")
         if self._all_linear:
             # _theta inlined (one comprehension, no calls): the same operations in the same order
@@ -204,7 +224,7 @@ class MixedKinematics:
             out[i] = _theta(u[i], *c)
         return out
 
-    def u_from_theta_tick(self, theta: Sequence[float]) -> list[float]:
+    def u_from_theta_tick_loop(self, theta: Sequence[float]) -> list[float]:
         check_tick_values(theta, len(self.joints), "theta")
         if self._all_linear:
             return [(u0 if n >= hi else 1.0) if x >= hi else (u0 if n <= lo else 0.0) if x <= lo else

@@ -65,9 +65,16 @@ class Gesture:
         self._base_arr = np.array(self.base_u, dtype=float)
         index = {c: i for i, c in enumerate(self.channels)}
         self._indexed = [(index[c], t) for c, t in self.tracks.items()]
+        self._sample = _sampler(self._indexed, self.base_u, self.speed)
 
     def sample(self, t: float) -> list[float]:
-        """u of every channel of the hand (its order) at gesture time ``t`` s; holds the ends outside [0, duration]."""
+        """u of every channel of the hand (its order) at gesture time ``t`` s; holds the ends outside [0, duration].
+
+        ``sample_loop`` written out channel by channel (``_sampler``): the same steps, without the loop."""
+        return self._sample(t)
+
+    def sample_loop(self, t: float) -> list[float]:
+        """``sample`` as a loop over the written channels (the reference ``_sampler`` follows)."""
         local = t * self.speed
         out = self._base[:]
         for i, track in self._indexed:
@@ -93,6 +100,28 @@ class Gesture:
         for i, track in self._indexed:
             track.many(local, ascending, out=out[i])
         return out
+
+
+def _sampler(indexed: list[tuple[int, curves.Track]], base: tuple[float, ...], speed: float) -> Any:
+    """``Gesture.sample_loop`` as a function written out channel by channel, the tracks bound as closure
+    variables and the unwritten channels' u as literals: the same arithmetic per channel, without the
+    loop's iteration and unpacking (a tick samples every channel). Only numbers reach the text."""
+    written = dict(indexed)
+    lines = [f"def make({''.join(f'tr{i}, ' for i in written)}):", "    def sample(t):",
+             f"        local = t * {float(speed)!r}"]
+    for i in written:
+        lines += [f"        lo, hi, raw, duration, _ = tr{i}.span",
+                  "        if lo < local < hi:",
+                  "            x = local - lo",
+                  "            v = raw(x if x < duration else duration)",
+                  f"            u{i} = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)",
+                  "        else:",
+                  f"            u{i} = tr{i}.at(local)"]
+    cells = [f"u{i}" if i in written else repr(float(v)) for i, v in enumerate(base)]
+    lines += [f"        return [{', '.join(cells)}]", "    return sample"]
+    namespace: dict[str, Any] = {}
+    exec(compile("\n".join(lines), "<gesture sampler>", "exec"), namespace)
+    return namespace["make"](*written.values())
 
 
 # --------------------------------------------------------------------------------------------------

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from controller.errors import UserError
 from controller.formats.fields import Fields
 from controller.names import CHANNEL_INDEX, CHANNELS
+from controller.transmission import tickcode
 from controller.transmission.calibration_file import Calibration, ServoCalibration
 
 DEG = math.pi / 180.0
@@ -451,6 +452,19 @@ class TendonMapping:
                                 -lin.ratio if lin.inverted else lin.ratio, lin.lo_rad, lin.scale, lin.truncate)
                                for lin in self._linear if lin is not None)
             self._fast_truncates = all(lin.truncate for lin in self._linear if lin is not None)
+        # the tick path as straight-line code, servo by servo (controller/transmission/tickcode.py)
+        self._goal_fn = tickcode.goal_ticks_fn(self._goal_plan())
+        self._clamp_fn = tickcode.clamp_fn(tuple(zip(self.min_ticks, self.max_ticks, strict=True)))
+
+    def _goal_plan(self) -> list[tickcode.TendonGoal | tickcode.LinearGoal | tickcode.FastGoal]:
+        """Each servo's goal arithmetic, as ``goal_ticks_loop`` does it."""
+        if self._fast is not None:
+            return [tickcode.FastGoal(j, q0, r, lo, sc, tr)
+                    for j, q0, r, lo, sc, tr in self._fast]
+        return [tickcode.TendonGoal(z, row) if lin is None else
+                tickcode.LinearGoal(lin.coeffs, lin.q_lo, lin.q_hi, lin.inverted, lin.lo_rad, lin.ratio, lin.scale,
+                                    lin.truncate)
+                for z, row, lin in self._plan]
 
     def _make_linear(self, s: ServoSpec, cal: ServoCalibration) -> LinearServo:
         scale = 2.0 * math.pi / s.ticks_per_rev
@@ -474,7 +488,12 @@ class TendonMapping:
                 for z, row, lin in self._plan]
 
     def goal_ticks(self, theta_deg: Sequence[float]) -> list[int]:
-        """Rounded ticks in servo order (not yet clamped; see ``clamp``)."""
+        """Rounded ticks in servo order (not yet clamped; see ``clamp``): ``goal_ticks_loop`` as
+        straight-line code, the same arithmetic."""
+        return self._goal_fn(theta_deg)
+
+    def goal_ticks_loop(self, theta_deg: Sequence[float]) -> list[int]:
+        """``goal_ticks`` as loops over the servos (the reference the generated code follows)."""
         if self._fast is not None:
             if self._fast_truncates:
                 return [int((lo + (theta_deg[j] - q0) * r) / sc) for j, q0, r, lo, sc, _ in self._fast]
@@ -493,6 +512,11 @@ class TendonMapping:
 
     def clamp(self, ticks: Sequence[int]) -> tuple[list[int], int]:
         """Ticks forced into the calibrated [min, max] per servo, and how many had to be moved."""
+        done = self._clamp_fn(ticks)
+        return done if done is not None else self.clamp_loop(ticks)
+
+    def clamp_loop(self, ticks: Sequence[int]) -> tuple[list[int], int]:
+        """``clamp`` as a loop (the reference; also for a list of another length)."""
         out = [lo if t < lo else (hi if t > hi else t) for t, lo, hi in zip(ticks, self.min_ticks, self.max_ticks, strict=False)]
         if out == ticks:                      # the common case: every goal inside its limits
             return out, 0

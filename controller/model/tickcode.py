@@ -1,0 +1,147 @@
+"""The scalar tick path's u ↔ θ as straight-line Python, generated once per hand.
+
+A loop over the joints pays, per joint, for the iteration, unpacking six constants and the list's
+growth; a function written out joint by joint with its constants as literals does not, and runs the
+kinematics of a 15-joint hand in about half the time. The formulas are those of
+``controller.model.kinematics`` (chord joints) and ``controller.model.linear`` (linear joints), the
+same operations in the same order on the same constants (``repr`` of a float reads back exactly),
+so every value is the one the loops gave. The text is built from numbers only: nothing from a file
+other than floats reaches it.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+TickFn = Callable[[Sequence[float]], list[float]]
+
+RAD2DEG = 180.0 / math.pi
+DEG2RAD = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class Chord:
+    """A chord-model joint's tick constants (``Kinematics``)."""
+
+    u0: float
+    rate: float
+    two_ell0: float
+    inv4ab: float
+    inv_rate: float
+    ell0: float
+    ell0_sq: float
+    four_ab: float
+    tdiv: float
+    tmin: float
+    tmax: float
+
+
+@dataclass(frozen=True)
+class Linear:
+    """A linear joint's tick constants (``MixedKinematics``)."""
+
+    u0: float
+    n: float
+    lo: float
+    hi: float
+    up: float
+    down: float
+    inv_up: float
+    inv_down: float
+
+
+def _f(x: float) -> str:
+    """A float as a literal that reads back to the same double."""
+    value = float(x)
+    if not math.isfinite(value):
+        raise ValueError(f"a tick constant must be finite, got {value!r}")
+    return repr(value)
+
+
+def _header(name: str, n: int, what: str) -> list[str]:
+    # check_tick_values inlined: the count, then NaN by the sum (as the loops checked it)
+    return [f"def {name}(values):",
+            f"    if len(values) != {n}:",
+            f"        raise ValueError(f'expected {n} values, got {{len(values)}}')",
+            "    total = sum(values)",
+            "    if total != total:",
+            f"        raise ValueError('{what} contains NaN')",
+            "    " + "".join(f"x{i}, " for i in range(n)) + "= values"]
+
+
+def _theta_chord(i: int, c: Chord) -> list[str]:
+    x, u0 = f"x{i}", _f(c.u0)
+    return [f"    if {x} >= {u0}:",
+            f"        if {x} < 1.0:",
+            f"            d = ({x} - {u0}) * {_f(c.rate)}",
+            f"            q = d * ({_f(c.two_ell0)} - d) * {_f(c.inv4ab)}",
+            f"            r = {_f(2.0 * RAD2DEG)} * asin(sqrt(q if q < 1.0 else 1.0))",
+            f"            o{i} = r if r < {_f(c.tmax)} else {_f(c.tmax)}",
+            "        else:",
+            f"            o{i} = {_f(c.tmax)}",
+            "    else:",
+            f"        o{i} = ({u0} - ({x} if {x} > 0.0 else 0.0)) / {u0} * {_f(c.tmin)}"]
+
+
+def _u_chord(i: int, c: Chord) -> list[str]:
+    x, u0 = f"x{i}", _f(c.u0)
+    return [f"    if {x} >= 0.0:",
+            f"        if {x} < {_f(c.tmax)}:",
+            f"            h = tan({_f(0.5 * DEG2RAD)} * {x})",
+            f"            q = h * h / (h * h + 1.0) * {_f(c.four_ab)}",
+            f"            r = {u0} + q / ({_f(c.ell0)} + sqrt({_f(c.ell0_sq)} - q)) * {_f(c.inv_rate)}",
+            f"            o{i} = r if r < 1.0 else 1.0",
+            "        else:",
+            f"            o{i} = 1.0",
+            "    else:",
+            f"        o{i} = {u0} * (1.0 - ({x} if {x} > {_f(c.tmin)} else {_f(c.tmin)}) / {_f(c.tdiv)})"]
+
+
+def _theta_linear(i: int, j: Linear) -> list[str]:
+    x, u0, lo, hi = f"x{i}", _f(j.u0), _f(j.lo), _f(j.hi)
+    return [f"    if {x} >= 1.0:",
+            f"        o{i} = {hi}",
+            f"    elif {x} <= 0.0:",
+            f"        o{i} = {lo}",
+            "    else:",
+            f"        t = {_f(j.n)} + ({x} - {u0}) * {_f(j.up)} if {x} >= {u0} else {_f(j.n)} - ({u0} - {x}) * {_f(j.down)}",
+            f"        o{i} = {lo} if t < {lo} else {hi} if t > {hi} else t"]
+
+
+def _u_linear(i: int, j: Linear) -> list[str]:
+    x, u0, lo, hi, n = f"x{i}", _f(j.u0), _f(j.lo), _f(j.hi), _f(j.n)
+    top = u0 if j.n >= j.hi else "1.0"
+    bottom = u0 if j.n <= j.lo else "0.0"
+    return [f"    if {x} >= {hi}:",
+            f"        o{i} = {top}",
+            f"    elif {x} <= {lo}:",
+            f"        o{i} = {bottom}",
+            "    else:",
+            f"        v = {u0} + ({x} - {n}) * {_f(j.inv_up)} if {x} >= {n} else {u0} - ({n} - {x}) * {_f(j.inv_down)}",
+            f"        o{i} = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v"]
+
+
+def _compile(name: str, lines: list[str], n: int) -> TickFn:
+    lines.append("    return [" + ", ".join(f"o{i}" for i in range(n)) + "]")
+    namespace: dict[str, object] = {"asin": math.asin, "sqrt": math.sqrt, "tan": math.tan}
+    exec(compile("\n".join(lines), f"<{name}>", "exec"), namespace)
+    fn = namespace[name]
+    assert callable(fn)
+    return fn
+
+
+def theta_tick_fn(joints: Sequence[Chord | Linear]) -> TickFn:
+    """u (one per joint) → θ (degrees), plain floats: the tick path of the kinematics."""
+    lines = _header("theta_tick", len(joints), "u")
+    for i, j in enumerate(joints):
+        lines += _theta_chord(i, j) if isinstance(j, Chord) else _theta_linear(i, j)
+    return _compile("theta_tick", lines, len(joints))
+
+
+def u_tick_fn(joints: Sequence[Chord | Linear]) -> TickFn:
+    """θ (degrees, one per joint) → u, plain floats: the tick path's inverse."""
+    lines = _header("u_tick", len(joints), "theta")
+    for i, j in enumerate(joints):
+        lines += _u_chord(i, j) if isinstance(j, Chord) else _u_linear(i, j)
+    return _compile("u_tick", lines, len(joints))
