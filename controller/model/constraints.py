@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.errors import UserError
+from controller.model import tickcode
 from controller.model.pwlinear import PiecewiseLinear
 from controller.names import CHANNELS
 
@@ -310,10 +311,26 @@ class Constraints:
                             if j < o and j in deps.get(o, set()))
         self._static = tuple(zip(self.theta_min, self.theta_max, strict=False))
         self._static_only = not self._coupled and not self._drags
+        # the clamp and the first sweep as straight-line code (controller.model.tickcode): most ticks
+        # end there, with no joint moved by a coupling
+        self._clamp_settled = tickcode.clamp_settled_fn(self.theta_min, self.theta_max, [
+            tickcode.SweepJoint(j, lo, hi,
+                                tuple(tickcode.TableBound(o, xs, ys, sl, cheap) for o, xs, ys, sl, _, cheap in lows),
+                                tuple(tickcode.TableBound(o, xs, ys, sl, cheap) for o, xs, ys, sl, _, cheap in highs))
+            for j, lo, hi, lows, highs in self._plan])
 
     # ------------------------------------------------------------------ scalar tick path
     def apply_tick(self, theta: Sequence[float]) -> tuple[list[float], tuple[str, ...]]:
         """One posture (15 degrees) → (feasible posture, names of the active constraints)."""
+        if not self._drags:
+            want, settled = self._clamp_settled(theta)
+            if settled:                                  # no coupling moves a joint: what the loop returns
+                same = want == theta if type(theta) is list else want == list(theta)
+                return want, (() if same else self._active_tick(theta, want, want, []))
+        return self.apply_tick_loop(theta)
+
+    def apply_tick_loop(self, theta: Sequence[float]) -> tuple[list[float], tuple[str, ...]]:
+        """``apply_tick`` without its straight-line first steps (the reference they follow)."""
         if type(theta) is not list:
             theta = list(theta)
         if len(theta) != len(self._static):

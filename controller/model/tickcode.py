@@ -11,6 +11,7 @@ other than floats reaches it.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -145,3 +146,74 @@ def u_tick_fn(joints: Sequence[Chord | Linear]) -> TickFn:
     for i, j in enumerate(joints):
         lines += _u_chord(i, j) if isinstance(j, Chord) else _u_linear(i, j)
     return _compile("u_tick", lines, len(joints))
+
+
+@dataclass(frozen=True)
+class TableBound:
+    """One coupling bound as the tick sweep evaluates it: the joint it reads, the table, and the
+    value beyond which it cannot bind (``cheap``)."""
+
+    other: int
+    xs: tuple[float, ...]
+    ys: tuple[float, ...]
+    slopes: tuple[float, ...]
+    cheap: float
+
+
+@dataclass(frozen=True)
+class SweepJoint:
+    """A coupled joint of the sweep, in its order: static range, lower and upper bounds."""
+
+    joint: int
+    lo: float
+    hi: float
+    lows: tuple[TableBound, ...]
+    highs: tuple[TableBound, ...]
+
+
+def clamp_settled_fn(lo: Sequence[float], hi: Sequence[float],
+                     sweep: Sequence[SweepJoint]) -> Callable[[Sequence[float]], tuple[list[float], bool]]:
+    """θ* → (θ* clamped to the static ranges, whether the coupling sweep would move no joint).
+
+    The first steps of ``Constraints.apply_tick`` written out: the clamp, the NaN check on it, and the
+    first Gauss-Seidel sweep evaluated on the clamped posture, stopping at the first joint it would
+    move (until then the sweep reads that very posture, so this is the same arithmetic). When it
+    moves none, that posture is the result; otherwise the loop runs as before."""
+    n = len(lo)
+    tables: list[TableBound] = []
+    body = [f"        if len(theta) != {n}:",
+            f"            raise ValueError(f'expected {n} angles, got {{len(theta)}}')",
+            "        " + "".join(f"t{i}, " for i in range(n)) + "= theta"]
+    for i in range(n):
+        a, b = _f(lo[i]), _f(hi[i])
+        body.append(f"        w{i} = {a} if t{i} < {a} else ({b} if t{i} > {b} else t{i})")
+    body += ["        total = " + " + ".join(f"w{i}" for i in range(n)),
+             "        if total != total:",
+             "            raise ValueError('theta contains NaN')",
+             "        want = [" + ", ".join(f"w{i}" for i in range(n)) + "]"]
+    for sj in sweep:
+        body += [f"        v = w{sj.joint}", f"        lo = {_f(sj.lo)}", f"        hi = {_f(sj.hi)}"]
+        for side, bounds in (("lo", sj.lows), ("hi", sj.highs)):
+            for bnd in bounds:
+                k, last = len(tables), len(bnd.xs) - 1
+                tables.append(bnd)
+                skip, tighter = ("<", ">") if side == "lo" else (">", "<")
+                body += [f"        if v {skip} {_f(bnd.cheap)}:",          # else it cannot bind (the loop's cheap test)
+                         f"            x = w{int(bnd.other)}",
+                         f"            k = bis(xs{k}, x) - 1",
+                         f"            y = {_f(bnd.ys[0])} if k < 0 else ({_f(bnd.ys[last])} if k >= {last} else "
+                         f"sl{k}[k] * (x - xs{k}[k]) + ys{k}[k])",
+                         f"            if y {tighter} {side}:",
+                         f"                {side} = y"]
+        body += ["        new = lo if v < lo else v", "        if new > hi:", "            new = hi",
+                 "        if new != v:", "            return want, False"]
+    lines = ["def make(bis, tables):"]
+    lines += [f"    xs{k}, ys{k}, sl{k} = tables[{k}]" for k in range(len(tables))]
+    lines += ["    def clamp_settled(theta):", *body, "        return want, True", "    return clamp_settled"]
+    namespace: dict[str, object] = {}
+    exec(compile("\n".join(lines), "<clamp_settled>", "exec"), namespace)   # noqa: S102  (numbers only, see above)
+    make = namespace["make"]
+    assert callable(make)
+    fn = make(bisect_right, [(t.xs, t.ys, t.slopes) for t in tables])
+    assert callable(fn)
+    return fn

@@ -86,3 +86,26 @@ def test_the_gesture_sampler_equals_the_loop(config: str) -> None:
             assert_close(motion.sample(t), motion.sample_loop(t), U_TOL, f"{name} at {t}")
         for t in reversed(times):                        # backwards too: the segment cache moves both ways
             assert_close(motion.sample(t), motion.sample_loop(t), U_TOL, f"{name} at {t}")
+
+
+@pytest.mark.parametrize("config", PLAYABLE + ["hand-small.yaml"])
+def test_constraints_tick_equals_the_loop(config: str) -> None:
+    from controller.model.hand import load_hand
+
+    cons = load_hand(ROOT / "configs" / config).constraints
+    rng = random.Random(config)
+    lo, hi = cons.theta_min, cons.theta_max
+    postures = [[rng.uniform(a - 10, b + 10) for a, b in zip(lo, hi, strict=True)] for _ in range(400)]
+    postures += [list(lo), list(hi), [0.0] * len(lo), [-0.0] * len(lo)]
+    moved = 0
+    for theta in postures:
+        got, active = cons.apply_tick(theta)
+        want, want_active = cons.apply_tick_loop(theta)
+        assert_close(got, want, THETA_TOL_DEG, "θ")
+        assert active == want_active
+        moved += got != [min(max(v, a), b) for v, a, b in zip(theta, lo, hi, strict=True)]
+    assert cons._coupled == frozenset() or moved > 0          # the loop's own path was taken too
+    with pytest.raises(ValueError, match="NaN"):
+        cons.apply_tick([math.nan] * len(lo))
+    with pytest.raises(ValueError, match="angles"):
+        cons.apply_tick([0.0] * (len(lo) + 1))
