@@ -211,7 +211,7 @@ def clamp_settled_fn(lo: Sequence[float], hi: Sequence[float],
     lines += [f"    xs{k}, ys{k}, sl{k} = tables[{k}]" for k in range(len(tables))]
     lines += ["    def clamp_settled(theta):", *body, "        return want, True", "    return clamp_settled"]
     namespace: dict[str, object] = {}
-    exec(compile("\n".join(lines), "<clamp_settled>", "exec"), namespace)   # noqa: S102  (numbers only, see above)
+    exec(compile("\n".join(lines), "<clamp_settled>", "exec"), namespace)   # the text holds numbers only (see above)
     make = namespace["make"]
     assert callable(make)
     fn = make(bisect_right, [(t.xs, t.ys, t.slopes) for t in tables])

@@ -88,7 +88,7 @@ def test_the_gesture_sampler_equals_the_loop(config: str) -> None:
             assert_close(motion.sample(t), motion.sample_loop(t), U_TOL, f"{name} at {t}")
 
 
-@pytest.mark.parametrize("config", PLAYABLE + ["hand-small.yaml"])
+@pytest.mark.parametrize("config", [*PLAYABLE, "hand-small.yaml"])
 def test_constraints_tick_equals_the_loop(config: str) -> None:
     from controller.model.hand import load_hand
 
