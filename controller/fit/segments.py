@@ -256,26 +256,32 @@ class _Moments:
         s_w = float(gw.sum())
         s_ww = float(gw.dot(w))
         s_wy = float(gw.dot(self.y))
-        spp = self.s_g - 2.0 * s_w + s_ww
+        s_g, s_gy = self.s_g, self.s_gy
+        spp = s_g - 2.0 * s_w + s_ww
         spw = s_w - s_ww
-        spy = self.s_gy - s_wy
+        spy = s_gy - s_wy
         det = spp * s_ww - spw * spw
-        if abs(det) <= 1e-12 * max(spp * s_ww, 1e-300):
-            a = b = self.s_gy / self.s_g
+        scale = spp * s_ww
+        # min/max written as comparisons (this runs some 10^5 times a fit): the same values, NaN and -0.0 alike
+        if abs(det) <= 1e-12 * (scale if not scale < 1e-300 else 1e-300):
+            a = b = s_gy / s_g
         else:
             a = (spy * s_ww - s_wy * spw) / det
             b = (s_wy * spp - spy * spw) / det
-        a = min(max(a, 0.0), 1.0)
-        b = min(max(b, 0.0), 1.0)
+        a = 0.0 if a < 0.0 else a
+        a = 1.0 if a > 1.0 else a
+        b = 0.0 if b < 0.0 else b
+        b = 1.0 if b > 1.0 else b
         sse = self.s_gyy - 2.0 * (a * spy + b * s_wy) + a * a * spp + 2.0 * a * b * spw + b * b * s_ww
-        return a, b, max(sse, 0.0)
+        return a, b, (0.0 if sse < 0.0 else sse)
 
 
 def _judge(name: str, a: float, b: float, q: float, w: np.ndarray, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
     model = (1.0 - w) * a + w * b
     dtheta = x.theta - theta_of_u(model)
-    return SegmentFit(name, a, b, q, float((np.abs(x.y - model) * x.c).mean()), float(dtheta.dot(dtheta)),
-                      float(np.abs(dtheta).mean()), local_peak(dtheta))
+    n = dtheta.shape[0]                    # means as sum / n: what ndarray.mean computes, without its wrapper
+    return SegmentFit(name, a, b, q, float((np.abs(x.y - model) * x.c).sum()) / n, float(dtheta.dot(dtheta)),
+                      float(np.abs(dtheta).sum()) / n, local_peak(dtheta))
 
 
 def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
@@ -295,8 +301,10 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
         return _judge(family.name, a, b, 0.0, w, x, theta_of_u)
     opt = _optimize()
 
+    w_of, s, solve, exp = family.w, x.s, moments.solve, math.exp
+
     def cost(logq: float) -> float:
-        return moments.solve(family.w(x.s, math.exp(logq)))[2]
+        return solve(w_of(s, exp(logq)))[2]
 
     lo, hi = family.log_q_bounds
     if family.grid:                           # multimodal (periodic): grid first, ≥ 8 samples a cycle
@@ -318,12 +326,15 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
 
 
 def best_fit(x: Samples, theta_of_u: ThetaOfU, tol: float, first_passing: bool = False,
-             order: tuple[str, ...] = ORDER) -> SegmentFit:
+             order: tuple[str, ...] = ORDER, fit_of: Callable[[str], SegmentFit] | None = None) -> SegmentFit:
     """The family that fits best by BIC among those within ``tol`` degrees (else the smallest error).
 
     With ``first_passing`` it returns the first family (simplest first) within ``tol``: enough to know
-    whether a segment is feasible, at a fraction of the cost.
+    whether a segment is feasible, at a fraction of the cost. ``fit_of(name)``, if given, is
+    ``fit_segment`` of that family on ``x`` (remembered by the caller).
     """
+    if fit_of is None:
+        fit_of = lambda name: fit_segment(FAMILIES[name], x, theta_of_u)  # noqa: E731
     fits: list[SegmentFit] = []
     # A monotone family cannot pass where the samples turn by more than the tolerance allows
     # (``monotone_miss``); asked only whether some family passes, those are not tried.
@@ -333,12 +344,12 @@ def best_fit(x: Samples, theta_of_u: ThetaOfU, tol: float, first_passing: bool =
             continue                         # three parameters need more than three samples
         if hopeless and name in MONOTONE:
             continue
-        f = fit_segment(FAMILIES[name], x, theta_of_u)
+        f = fit_of(name)
         if first_passing and passes(f, tol):
             return f
         fits.append(f)
     if not fits:                              # every family skipped as hopeless: one (failing) fit
-        fits.append(fit_segment(FAMILIES[order[0]], x, theta_of_u))
+        fits.append(fit_of(order[0]))
     passing = [f for f in fits if passes(f, tol)]
     if not passing:
         return min(fits, key=lambda f: f.sse_deg)
@@ -430,6 +441,7 @@ class _Series:
         self.noise_deg = 0.7979 * 1.4826 * float(np.median(resid)) if resid.size else 0.0
         self.tolerance = max(tolerance, NOISE_MARGIN * self.noise_deg)
         self._memo: dict[tuple[int, int, bool, tuple[str, ...]], SegmentFit] = {}
+        self._fits: dict[tuple[int, int, str], SegmentFit] = {}
 
     def samples(self, i: int, j: int) -> Samples:
         span = self.t[j] - self.t[i]
@@ -442,9 +454,19 @@ class _Series:
         key = (i, j, first_passing, order)
         fit = self._memo.get(key)
         if fit is None:
-            fit = best_fit(self.samples(i, j), self.theta_of_u, self.tolerance, first_passing, order)
+            x = self.samples(i, j)
+
+            def fit_of(name: str) -> SegmentFit:     # one family on i..j: the same whichever search asks
+                k = (i, j, name)
+                f = self._fits.get(k)
+                if f is None:
+                    f = self._fits[k] = fit_segment(FAMILIES[name], x, self.theta_of_u)
+                return f
+
+            fit = best_fit(x, self.theta_of_u, self.tolerance, first_passing, order, fit_of)
             if len(self._memo) >= MEMO_FITS:
                 self._memo.clear()
+                self._fits.clear()
             self._memo[key] = fit
         return fit
 
@@ -457,6 +479,7 @@ class _Series:
         out.__dict__.update(self.__dict__)
         out.t = -self.t[::-1]
         out._memo = {}
+        out._fits = {}
         for name in ("y", "theta", "c", "g"):
             setattr(out, name, getattr(self, name)[::-1])
         return out
