@@ -189,8 +189,17 @@ class Segment:
         return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
 
     def many(self, t: np.ndarray) -> np.ndarray:
-        """Vectorized :meth:`at` (``maximum``/``minimum`` are ``np.clip`` without its Python wrapper's cost)."""
-        return np.minimum(np.maximum(self.raw_many(np.minimum(np.maximum(t, 0.0), self.duration)), 0.0), 1.0)
+        """Vectorized :meth:`at`: t held in [0, duration], the value in [0, 1].
+
+        Each clamp is ``clip(x + 0.0, 0, hi)``: the same values as ``minimum(maximum(x, 0), hi)``
+        (adding +0.0 turns -0.0 into +0.0, as ``maximum(-0.0, 0.0)`` does, and changes nothing else),
+        in one fast kernel instead of two slower ones."""
+        x = t + 0.0
+        np.clip(x, 0.0, self.duration, out=x)
+        v = self.raw_many(x)                     # a fresh array (every raw_many computes a new one)
+        v += 0.0
+        np.clip(v, 0.0, 1.0, out=v)
+        return v
 
     @property
     def shape_name(self) -> str:
@@ -249,9 +258,15 @@ class EndpointSegment(Segment):
         raise NotImplementedError
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
-        s = np.minimum(np.maximum(t / self.duration, 0.0), 1.0)
-        w = self.w_many(s)
-        return (1.0 - w) * self.a + w * self.b
+        s = t / self.duration
+        s += 0.0                                 # the clamp of Segment.many: minimum(maximum(s, 0), 1)
+        np.clip(s, 0.0, 1.0, out=s)
+        w = self.w_many(s)                       # s itself or a fresh array: both ours to overwrite
+        out = 1.0 - w
+        out *= self.a
+        w *= self.b
+        out += w                                 # (1 − w)·a + w·b, in this order
+        return out
 
 
 class LinearTo(EndpointSegment):
@@ -692,12 +707,16 @@ class Track:
         if len(self.segments) == 1:
             out[...] = self.segments[0].many(t)
         elif ascending:
-            # Segment i covers [start_i, start_i+1): on sorted times that is one slice per segment.
+            # Segment i covers [start_i, start_i+1): on sorted times that is one slice per segment,
+            # and so are the times past the end and up to 0 (the ends' values, as below).
             edges = [*np.searchsorted(t, self._starts, side="left").tolist(), t.shape[0]]
             for i, seg in enumerate(self.segments):
                 a, b = edges[i], edges[i + 1]
                 if b > a:
                     out[a:b] = seg.many(t[a:b] - self.starts[i])
+            out[int(np.searchsorted(t, self.end, side="left")):] = self.end_value
+            out[:int(np.searchsorted(t, 0.0, side="right"))] = self.start_value
+            return out
         else:
             idx = np.searchsorted(self._starts, t, side="right") - 1
             for i, seg in enumerate(self.segments):
