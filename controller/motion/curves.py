@@ -201,6 +201,19 @@ class Segment:
         np.clip(v, 0.0, 1.0, out=v)
         return v
 
+    def many_local(self, x: np.ndarray, out: np.ndarray) -> None:
+        """:meth:`many` into ``out`` for local times ``x`` ≥ +0 that this call may overwrite (a sorted
+        track's slice: ``t − start`` of a time at or after the start is never negative nor -0.0, so
+        ``many``'s lower clamp of t has nothing to do). The same values as ``many``."""
+        np.minimum(x, self.duration, out=x)
+        v = self._raw_in_range(x)
+        np.maximum(v, 0.0, out=v)
+        np.minimum(v, 1.0, out=out)
+
+    def _raw_in_range(self, t: np.ndarray) -> np.ndarray:
+        """``raw_many`` for t already in [+0, duration], as a fresh array."""
+        return self.raw_many(t)
+
     @property
     def shape_name(self) -> str:
         return self.shape
@@ -259,8 +272,15 @@ class EndpointSegment(Segment):
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         s = t / self.duration
-        s += 0.0                                 # the clamp of Segment.many: minimum(maximum(s, 0), 1)
+        s += 0.0                                 # minimum(maximum(s, 0), 1), as one clip (see Segment.many)
         np.clip(s, 0.0, 1.0, out=s)
+        return self._from_s(s, t)
+
+    def _raw_in_range(self, t: np.ndarray) -> np.ndarray:
+        # t in [+0, duration]: s = t / duration is in [+0, 1] already (a correctly rounded quotient)
+        return self._from_s(t / self.duration, t)
+
+    def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         w = self.w_many(s)                       # s itself or a fresh array: both ours to overwrite
         out = 1.0 - w
         out *= self.a
@@ -380,8 +400,8 @@ class CosineTo(EndpointSegment):
         w = 0.5 - 0.5 * math.cos(self.omega * (t / self.duration))
         return (1.0 - w) * self.a + w * self.b
 
-    def raw_many(self, t: np.ndarray) -> np.ndarray:
-        out = super().raw_many(t)
+    def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        out = super()._from_s(s, t)
         if self.exact_end is not None:
             out[t >= self.duration] = self.exact_end
         return out
@@ -428,8 +448,8 @@ class SineTo(EndpointSegment):
         w = math.sin(self.omega * (t / self.duration))
         return (1.0 - w) * self.a + w * self.b
 
-    def raw_many(self, t: np.ndarray) -> np.ndarray:
-        out = super().raw_many(t)
+    def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        out = super()._from_s(s, t)
         if self.exact_end is not None:
             out[t >= self.duration] = self.exact_end
         return out
@@ -713,7 +733,7 @@ class Track:
             for i, seg in enumerate(self.segments):
                 a, b = edges[i], edges[i + 1]
                 if b > a:
-                    out[a:b] = seg.many(t[a:b] - self.starts[i])
+                    seg.many_local(t[a:b] - self.starts[i], out[a:b])
             out[int(np.searchsorted(t, self.end, side="left")):] = self.end_value
             out[:int(np.searchsorted(t, 0.0, side="right"))] = self.start_value
             return out
