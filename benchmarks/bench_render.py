@@ -1,6 +1,6 @@
 """Vectorized render throughput: a 60 s gesture writing all 15 channels, at 1 kHz, constraints included.
 
-Targets: >= 5 million joint-samples per second (issue 2), >= 10 million (issue 14). Prints the time
+Targets: >= 5 million joint-samples per second (issue 2), >= 10 million (issue 14), >= 30 million (issue 29). Prints the time
 of each stage of the render (sampling the curves, kinematics + dip rule, constraints, back to u), the
 same four stages on (N, channels) arrays (the layout before issue 14's channel-major render), the total, the
 throughput, and, side by side, the same samples through the scalar tick path (on a slice, scaled),
@@ -105,7 +105,8 @@ def main() -> None:
     throughput = joint_samples / total
     print(f"{'render() total':34s} {total * 1e3:9.1f} ms {throughput / 1e6:18.1f}   "
           f"(target >= 5.0: {'met' if throughput >= 5e6 else 'NOT met'}; "
-          f"issue 14, >= 10.0: {'met' if throughput >= 10e6 else 'NOT met'})")
+          f"issue 14, >= 10.0: {'met' if throughput >= 10e6 else 'NOT met'}; "
+          f"issue 29, >= 30.0: {'met' if throughput >= 30e6 else 'NOT met'})")
 
     # The same work through the scalar tick path, on a 2 s slice, scaled to the whole gesture.
     sl = t[: int(2 * args.rate)]
@@ -123,7 +124,7 @@ def main() -> None:
     r = render(g, pose, rate=args.rate)
     csv_sec = best_of(lambda: write_csv(r, io.StringIO()), 1)
     write_csv(r, buf)
-    print(f"{'CSV writing (not in the target)':34s} {csv_sec * 1e3:9.1f} ms   "
+    print(f"{'CSV writing (bench_output.py)':34s} {csv_sec * 1e3:9.1f} ms   "
           f"{len(buf.getvalue()) / 1e6:.1f} MB, {n / csv_sec / 1e3:.0f} k rows/s")
 
 
