@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import yaml
-
 from machine import StealMeter, describe
 
 from controller.formats import yamlio
