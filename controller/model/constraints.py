@@ -322,12 +322,20 @@ class Constraints:
     # ------------------------------------------------------------------ scalar tick path
     def apply_tick(self, theta: Sequence[float]) -> tuple[list[float], tuple[str, ...]]:
         """One posture (15 degrees) → (feasible posture, names of the active constraints)."""
-        if not self._drags:
-            want, settled = self._clamp_settled(theta)
-            if settled:                                  # no coupling moves a joint: what the loop returns
-                same = want == theta if type(theta) is list else want == list(theta)
-                return want, (() if same else self._active_tick(theta, want, want, []))
-        return self.apply_tick_loop(theta)
+        if self._drags:
+            return self.apply_tick_loop(theta)
+        # the clamp and the first sweep up to the first joint it moves, as straight-line code; the
+        # loop goes on from that joint (the ones before it were evaluated, unmoved: not stale)
+        want, passed = self._clamp_settled(theta)
+        if type(theta) is not list:
+            theta = list(theta)
+        if passed == len(self._plan):                    # no coupling moves a joint: what the loop returns
+            return want, (() if want == theta else self._active_tick(theta, want, want, []))
+        th = list(want)
+        self._sweeps(want, th, set(self._coupled).difference(j for j, *_ in self._plan[:passed]))
+        if th == theta:
+            return th, ()
+        return th, self._active_tick(theta, want, th, [])
 
     def apply_tick_loop(self, theta: Sequence[float]) -> tuple[list[float], tuple[str, ...]]:
         """``apply_tick`` without its straight-line first steps (the reference they follow)."""
@@ -345,15 +353,18 @@ class Constraints:
         for d in self._drags:
             self._drag_tick(d, want, drag_active)
         th = list(want)
-        stale = set(self._coupled)
+        self._sweeps(want, th, set(self._coupled))
+        if not drag_active and th == theta:
+            return th, ()
+        return th, self._active_tick(theta, want, th, drag_active)
+
+    def _sweeps(self, want: list[float], th: list[float], stale: set[int]) -> None:
+        """Gauss-Seidel sweeps in place until settled (with the 2-cycle steps after the 2nd and 4th)."""
         for sweep in range(self.max_sweeps):
             if not stale or self._sweep_tick(want, th, stale) <= _SETTLED:
                 break
             if sweep in _PAIR_STEP_AFTER and self._pairs:
                 self._pair_step_tick(want, th, stale)
-        if not drag_active and th == theta:
-            return th, ()
-        return th, self._active_tick(theta, want, th, drag_active)
 
     def _sweep_tick(self, want: list[float], th: list[float], stale: set[int]) -> float:
         """One Gauss-Seidel sweep over the coupled joints, in place; returns the largest change.

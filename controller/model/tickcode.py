@@ -172,13 +172,14 @@ class SweepJoint:
 
 
 def clamp_settled_fn(lo: Sequence[float], hi: Sequence[float],
-                     sweep: Sequence[SweepJoint]) -> Callable[[Sequence[float]], tuple[list[float], bool]]:
-    """θ* → (θ* clamped to the static ranges, whether the coupling sweep would move no joint).
+                     sweep: Sequence[SweepJoint]) -> Callable[[Sequence[float]], tuple[list[float], int]]:
+    """θ* → (θ* clamped to the static ranges, how many joints of the sweep it would leave unmoved
+    before moving one: ``len(sweep)`` when it moves none).
 
     The first steps of ``Constraints.apply_tick`` written out: the clamp, the NaN check on it, and the
     first Gauss-Seidel sweep evaluated on the clamped posture, stopping at the first joint it would
     move (until then the sweep reads that very posture, so this is the same arithmetic). When it
-    moves none, that posture is the result; otherwise the loop runs as before."""
+    moves none, that posture is the result; otherwise the loop goes on from that joint."""
     n = len(lo)
     tables: list[TableBound] = []
     body = [f"        if len(theta) != {n}:",
@@ -191,6 +192,7 @@ def clamp_settled_fn(lo: Sequence[float], hi: Sequence[float],
              "        if total != total:",
              "            raise ValueError('theta contains NaN')",
              "        want = [" + ", ".join(f"w{i}" for i in range(n)) + "]"]
+    body_joints: list[int] = []
     for sj in sweep:
         body += [f"        v = w{sj.joint}", f"        lo = {_f(sj.lo)}", f"        hi = {_f(sj.hi)}"]
         for side, bounds in (("lo", sj.lows), ("hi", sj.highs)):
@@ -206,10 +208,11 @@ def clamp_settled_fn(lo: Sequence[float], hi: Sequence[float],
                          f"            if y {tighter} {side}:",
                          f"                {side} = y"]
         body += ["        new = lo if v < lo else v", "        if new > hi:", "            new = hi",
-                 "        if new != v:", "            return want, False"]
+                 "        if new != v:", f"            return want, {len(body_joints)}"]
+        body_joints.append(sj.joint)
     lines = ["def make(bis, tables):"]
     lines += [f"    xs{k}, ys{k}, sl{k} = tables[{k}]" for k in range(len(tables))]
-    lines += ["    def clamp_settled(theta):", *body, "        return want, True", "    return clamp_settled"]
+    lines += ["    def clamp_settled(theta):", *body, f"        return want, {len(sweep)}", "    return clamp_settled"]
     namespace: dict[str, object] = {}
     exec(compile("\n".join(lines), "<clamp_settled>", "exec"), namespace)   # the text holds numbers only (see above)
     make = namespace["make"]
