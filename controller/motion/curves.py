@@ -175,6 +175,11 @@ class Segment:
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def scalar(self) -> Callable[[float], float]:
+        """``raw`` as a plain function of t, the segment's numbers bound in it (the tick calls it once
+        per channel: no attribute look-ups on the way). The same expression as ``raw``."""
+        return self.raw
+
     def critical_times(self) -> list[float]:
         """Local times at which the formula's extremes over the segment can lie (ends included)."""
         return [0.0, self.duration]
@@ -248,6 +253,10 @@ class Hold(Segment):
     def raw(self, t: float) -> float:
         return self.value
 
+    def scalar(self) -> Callable[[float], float]:
+        value = self.value
+        return lambda t: value
+
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         return np.full(t.shape, self.value)
 
@@ -299,6 +308,14 @@ class LinearTo(EndpointSegment):
         s = t / self.duration
         return (1.0 - s) * self.a + s * self.b
 
+    def scalar(self) -> Callable[[float], float]:
+        d, a, b = self.duration, self.a, self.b
+
+        def raw(t: float) -> float:
+            s = t / d
+            return (1.0 - s) * a + s * b
+        return raw
+
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_linear(s, 0.0)
 
@@ -323,6 +340,15 @@ class ExpTo(EndpointSegment):
         w = math.exp(k * (s - 1.0)) * (math.expm1(-k * s) / self.den)
         return (1.0 - w) * self.a + w * self.b
 
+    def scalar(self) -> Callable[[float], float]:
+        k, d, den, a, b, exp, expm1 = self.k, self.duration, self.den, self.a, self.b, math.exp, math.expm1
+
+        def raw(t: float) -> float:
+            s = t / d
+            w = exp(k * (s - 1.0)) * (expm1(-k * s) / den)
+            return (1.0 - w) * a + w * b
+        return raw
+
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_exp(s, self.k)
 
@@ -342,6 +368,14 @@ class LogTo(EndpointSegment):
         w = math.log1p(self.k * (t / self.duration)) / self.den
         return (1.0 - w) * self.a + w * self.b
 
+    def scalar(self) -> Callable[[float], float]:
+        k, d, den, a, b, log1p = self.k, self.duration, self.den, self.a, self.b, math.log1p
+
+        def raw(t: float) -> float:
+            w = log1p(k * (t / d)) / den
+            return (1.0 - w) * a + w * b
+        return raw
+
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_log(s, self.k)
 
@@ -359,6 +393,14 @@ class PowerTo(EndpointSegment):
     def raw(self, t: float) -> float:
         w = (t / self.duration) ** self.p
         return (1.0 - w) * self.a + w * self.b
+
+    def scalar(self) -> Callable[[float], float]:
+        d, p, a, b = self.duration, self.p, self.a, self.b
+
+        def raw(t: float) -> float:
+            w = (t / d) ** p
+            return (1.0 - w) * a + w * b
+        return raw
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_power(s, self.p)
@@ -399,6 +441,16 @@ class CosineTo(EndpointSegment):
             return self.exact_end
         w = 0.5 - 0.5 * math.cos(self.omega * (t / self.duration))
         return (1.0 - w) * self.a + w * self.b
+
+    def scalar(self) -> Callable[[float], float]:
+        d, omega, a, b, end, cos = self.duration, self.omega, self.a, self.b, self.exact_end, math.cos
+
+        def raw(t: float) -> float:
+            if t >= d and end is not None:
+                return end
+            w = 0.5 - 0.5 * cos(omega * (t / d))
+            return (1.0 - w) * a + w * b
+        return raw
 
     def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         out = super()._from_s(s, t)
@@ -447,6 +499,16 @@ class SineTo(EndpointSegment):
             return self.exact_end
         w = math.sin(self.omega * (t / self.duration))
         return (1.0 - w) * self.a + w * self.b
+
+    def scalar(self) -> Callable[[float], float]:
+        d, omega, a, b, end, sin = self.duration, self.omega, self.a, self.b, self.exact_end, math.sin
+
+        def raw(t: float) -> float:
+            if t >= d and end is not None:
+                return end
+            w = sin(omega * (t / d))
+            return (1.0 - w) * a + w * b
+        return raw
 
     def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         out = super()._from_s(s, t)
@@ -560,6 +622,14 @@ class Periodic(Segment):
     def raw(self, t: float) -> float:
         x = self.omega * t + self.phase
         return self.center + self.amplitude * (math.cos(x) if self.use_cos else math.sin(x))
+
+    def scalar(self) -> Callable[[float], float]:
+        omega, phase, center, amplitude = self.omega, self.phase, self.center, self.amplitude
+        f = math.cos if self.use_cos else math.sin
+
+        def raw(t: float) -> float:
+            return center + amplitude * f(omega * t + phase)
+        return raw
 
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         x = self.omega * t + self.phase
@@ -695,7 +765,7 @@ class Track:
         # (start, next start, segment.at) per segment: the realtime tick's time moves forward, so the
         # segment of the last call is tried first and the bisection only runs when t leaves it
         bounds = [*starts[1:], self.end]
-        self._spans = [(a, b, seg.raw, seg.duration, seg.at)
+        self._spans = [(a, b, seg.scalar(), seg.duration, seg.at)
                        for a, b, seg in zip(starts, bounds, self.segments, strict=True)]
         self.span = self._spans[0]       # (start, next start, raw, duration, at) of the last call's segment
 

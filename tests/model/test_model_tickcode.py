@@ -109,3 +109,20 @@ def test_constraints_tick_equals_the_loop(config: str) -> None:
         cons.apply_tick([math.nan] * len(lo))
     with pytest.raises(ValueError, match="angles"):
         cons.apply_tick([0.0] * (len(lo) + 1))
+
+
+def test_every_segments_scalar_function_is_its_raw_formula() -> None:
+    from controller.motion import curves
+
+    segments = [curves.Hold(0.4, 1.0), curves.LinearTo(0.2, 0.9, 1.5), curves.ExpTo(0.1, 0.8, 2.0, 0.4),
+                curves.LogTo(0.9, 0.3, 1.0, 0.1), curves.PowerTo(0.3, 0.7, 1.2, 0.6),
+                curves.CosineTo(0.2, 0.8, 1.0, 0.5), curves.CosineTo(0.2, 0.8, 1.0, 1.3),
+                curves.SineTo(0.5, 0.7, 2.0, 0.25), curves.SineTo(0.5, 0.7, 2.0, 0.3),
+                curves.PaperLinear(0.2, 0.3, 1.0), curves.PaperExp(0.1, 2.0, 1.0), curves.PaperLog(0.5, 1.0, 1.0),
+                curves.PaperPower(0.1, 0.2, 1.5, 1.0), curves.Periodic(True, 0.5, 0.2, 0.7, 0.3, 2.0),
+                curves.Periodic(False, 0.5, 0.2, 0.7, 0.3, 2.0), curves.Keyframes([0.0, 0.5, 1.0], [0.2, 0.9, 0.4])]
+    for seg in segments:
+        fn = seg.scalar()
+        for k in range(101):
+            t = seg.duration * k / 100
+            assert_close(fn(t), seg.raw(t), U_TOL, f"{type(seg).__name__} at {t}")
