@@ -39,6 +39,7 @@ class Run:
     code: int
     last_line: str
     eps: str = ""            # "index.mcp 0.13%, ...": the ε column of fit's table
+    cpu: float = 0.0         # user + system CPU seconds of the fit process
 
 
 def write_recording(path: Path, rows: int, seed: int = 1) -> None:
@@ -119,7 +120,8 @@ def run_fit(tree: Path, recording: Path, out: Path, limit_gb: float, timeout_s: 
     first = next((line for line in lines if line.startswith(("fitted", "decimated"))), last)
     eps = ", ".join(f"{parts[0]} {parts[2]}" for parts in (line.split() for line in lines)
                     if len(parts) > 2 and parts[2].endswith("%") and "." in parts[0])
-    return Run(seconds, usage.ru_maxrss / 1024.0, code, first if code == 0 else last, eps)
+    return Run(seconds, usage.ru_maxrss / 1024.0, code, first if code == 0 else last, eps,
+               usage.ru_utime + usage.ru_stime)
 
 
 def baseline_tree(ref: str, into: Path) -> Path:
@@ -148,7 +150,7 @@ def main() -> int:
         trees = [("current", ROOT)]
         if args.baseline:
             trees.insert(0, (f"baseline {args.baseline}", baseline_tree(args.baseline, Path(tmp))))
-        print(f"{'rows':>10}  {'code':<22} {'wall s':>8} {'peak MB':>8} {'exit':>4}  first line")
+        print(f"{'rows':>10}  {'code':<22} {'wall s':>8} {'CPU s':>8} {'peak MB':>8} {'exit':>4}  first line")
         cases = [(rows, "", write_recording) for rows in args.rows]
         cases += [(rows, "sawtooth ", write_sawtooth) for rows in args.sawtooth_rows]
         for rows, label, writer in cases:
@@ -157,8 +159,8 @@ def main() -> int:
                 writer(recording, rows)
             for name, tree in trees:
                 run = run_fit(tree, recording, work / "fitted.yaml", args.limit_gb, args.timeout)
-                print(f"{label}{rows:>10}  {name:<22} {run.seconds:>8.1f} {run.peak_mb:>8.0f} {run.code:>4}  "
-                      f"{run.last_line[:110]}", flush=True)
+                print(f"{label}{rows:>10}  {name:<22} {run.seconds:>8.1f} {run.cpu:>8.1f} {run.peak_mb:>8.0f} "
+                      f"{run.code:>4}  {run.last_line[:110]}", flush=True)
                 if run.code == 0 and run.eps:
                     print(f"{'':>10}  {'':<22} ε (eq. 9) per channel: {run.eps}", flush=True)
     return 0
