@@ -301,6 +301,7 @@ class Constraints:
             if lows or highs:
                 plan.append((j, self.theta_min[j], self.theta_max[j], lows, highs))
         self._plan = tuple(plan)
+        self._plan_joints = tuple(j for j, *_ in plan)
         self._bounds_of = {j: tuple(b for b in self._bounds if b.joint == j) for j, *_ in plan}
         self._plan_vec = tuple((j, [b for b in self._bounds_of[j] if not b.upper],
                                 [b for b in self._bounds_of[j] if b.upper]) for j, *_ in plan)
@@ -325,14 +326,21 @@ class Constraints:
         if self._drags:
             return self.apply_tick_loop(theta)
         # the clamp and the first sweep up to the first joint it moves, as straight-line code; the
-        # loop goes on from that joint (the ones before it were evaluated, unmoved: not stale)
-        want, passed = self._clamp_settled(theta)
+        # loop's first sweep goes on after that joint (those before it were evaluated, unmoved)
+        want, passed, new = self._clamp_settled(theta)
         if type(theta) is not list:
             theta = list(theta)
         if passed == len(self._plan):                    # no coupling moves a joint: what the loop returns
             return want, (() if want == theta else self._active_tick(theta, want, want, []))
         th = list(want)
-        self._sweeps(want, th, set(self._coupled).difference(j for j, *_ in self._plan[:passed]))
+        j = self._plan[passed][0]
+        old = th[j]
+        th[j] = new
+        stale = set(self._coupled).difference(self._plan_joints[:passed + 1])
+        stale.update(self._dependents[j])
+        moved = new - old if new > old else old - new
+        rest = self._sweep_tick(want, th, stale, passed + 1)
+        self._sweeps(want, th, stale, first=moved if moved > rest else rest)
         if th == theta:
             return th, ()
         return th, self._active_tick(theta, want, th, [])
@@ -358,15 +366,19 @@ class Constraints:
             return th, ()
         return th, self._active_tick(theta, want, th, drag_active)
 
-    def _sweeps(self, want: list[float], th: list[float], stale: set[int]) -> None:
-        """Gauss-Seidel sweeps in place until settled (with the 2-cycle steps after the 2nd and 4th)."""
+    def _sweeps(self, want: list[float], th: list[float], stale: set[int], first: float | None = None) -> None:
+        """Gauss-Seidel sweeps in place until settled (with the 2-cycle steps after the 2nd and 4th);
+        ``first``: the first sweep is done already and moved a joint by this much."""
         for sweep in range(self.max_sweeps):
-            if not stale or self._sweep_tick(want, th, stale) <= _SETTLED:
+            if sweep == 0 and first is not None:
+                if first <= _SETTLED:                    # (stale was not empty: it held the joints after)
+                    break
+            elif not stale or self._sweep_tick(want, th, stale) <= _SETTLED:
                 break
             if sweep in _PAIR_STEP_AFTER and self._pairs:
                 self._pair_step_tick(want, th, stale)
 
-    def _sweep_tick(self, want: list[float], th: list[float], stale: set[int]) -> float:
+    def _sweep_tick(self, want: list[float], th: list[float], stale: set[int], start: int = 0) -> float:
         """One Gauss-Seidel sweep over the coupled joints, in place; returns the largest change.
 
         Only joints in ``stale`` (some joint they read changed since they were last evaluated) are
@@ -376,7 +388,7 @@ class Constraints:
         bis = bisect_right
         biggest = 0.0
         dependents = self._dependents
-        for j, lo, hi, lows, highs in self._plan:
+        for j, lo, hi, lows, highs in (self._plan[start:] if start else self._plan):
             if j not in stale:
                 continue
             stale.discard(j)

@@ -172,14 +172,14 @@ class SweepJoint:
 
 
 def clamp_settled_fn(lo: Sequence[float], hi: Sequence[float],
-                     sweep: Sequence[SweepJoint]) -> Callable[[Sequence[float]], tuple[list[float], int]]:
+                     sweep: Sequence[SweepJoint]) -> Callable[[Sequence[float]], tuple[list[float], int, float]]:
     """θ* → (θ* clamped to the static ranges, how many joints of the sweep it would leave unmoved
-    before moving one: ``len(sweep)`` when it moves none).
+    before moving one (``len(sweep)`` when it moves none), and where it moves that one).
 
     The first steps of ``Constraints.apply_tick`` written out: the clamp, the NaN check on it, and the
     first Gauss-Seidel sweep evaluated on the clamped posture, stopping at the first joint it would
     move (until then the sweep reads that very posture, so this is the same arithmetic). When it
-    moves none, that posture is the result; otherwise the loop goes on from that joint."""
+    moves none, that posture is the result; otherwise the loop goes on after that joint."""
     n = len(lo)
     tables: list[TableBound] = []
     body = [f"        if len(theta) != {n}:",
@@ -208,11 +208,11 @@ def clamp_settled_fn(lo: Sequence[float], hi: Sequence[float],
                          f"            if y {tighter} {side}:",
                          f"                {side} = y"]
         body += ["        new = lo if v < lo else v", "        if new > hi:", "            new = hi",
-                 "        if new != v:", f"            return want, {len(body_joints)}"]
+                 "        if new != v:", f"            return want, {len(body_joints)}, new"]
         body_joints.append(sj.joint)
     lines = ["def make(bis, tables):"]
     lines += [f"    xs{k}, ys{k}, sl{k} = tables[{k}]" for k in range(len(tables))]
-    lines += ["    def clamp_settled(theta):", *body, f"        return want, {len(sweep)}", "    return clamp_settled"]
+    lines += ["    def clamp_settled(theta):", *body, f"        return want, {len(sweep)}, 0.0", "    return clamp_settled"]
     namespace: dict[str, object] = {}
     exec(compile("\n".join(lines), "<clamp_settled>", "exec"), namespace)   # the text holds numbers only (see above)
     make = namespace["make"]
