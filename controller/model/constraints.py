@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -314,11 +314,16 @@ class Constraints:
         self._static_only = not self._coupled and not self._drags
         # the clamp and the first sweep as straight-line code (controller.model.tickcode): most ticks
         # end there, with no joint moved by a coupling
+        self._clamp_settled: Callable[[Sequence[float]], tuple[list[float], int, float]] = \
+            self._first_clamp_settled                            # generated on first use
+
+    def _first_clamp_settled(self, theta: Sequence[float]) -> tuple[list[float], int, float]:
         self._clamp_settled = tickcode.clamp_settled_fn(self.theta_min, self.theta_max, [
             tickcode.SweepJoint(j, lo, hi,
                                 tuple(tickcode.TableBound(o, xs, ys, sl, cheap) for o, xs, ys, sl, _, cheap in lows),
                                 tuple(tickcode.TableBound(o, xs, ys, sl, cheap) for o, xs, ys, sl, _, cheap in highs))
             for j, lo, hi, lows, highs in self._plan])
+        return self._clamp_settled(theta)
 
     # ------------------------------------------------------------------ scalar tick path
     def apply_tick(self, theta: Sequence[float]) -> tuple[list[float], tuple[str, ...]]:

@@ -118,8 +118,9 @@ class Kinematics:
         self.tick_constants: tuple[tickcode.Chord, ...] = tuple(
             tickcode.Chord(*c) for c in zip(u0, rate, two_ell0, inv4ab, inv_rate, ell0, ell0_sq, four_ab, tdiv,
                                            tmin, tmax, strict=True))
-        self._theta_tick = tickcode.theta_tick_fn(self.tick_constants)
-        self._u_tick = tickcode.u_tick_fn(self.tick_constants)
+        # generated on first use (a hand loaded for a render never needs them)
+        self._theta_tick: tickcode.TickFn = self._first_theta_tick
+        self._u_tick: tickcode.TickFn = self._first_u_tick
         col = lambda v: np.array(v, dtype=float)[:, None]  # noqa: E731  (15, 1): broadcasts along time
         self._u0 = col(u0)
         self._rate = col(rate)
@@ -228,6 +229,20 @@ class Kinematics:
 
     def u_from_theta_tick(self, theta_deg: Sequence[float]) -> list[float]:
         """15 angles (deg) → 15 contractions, plain floats; the same formulas as ``u_from_theta``."""
+        return self._u_tick(theta_deg)
+
+    def _build_tick(self) -> None:
+        """Both directions at once: whoever ticks one (play's first sample, before its loop starts)
+        soon needs the other (the recorder's u)."""
+        self._theta_tick = tickcode.theta_tick_fn(self.tick_constants)
+        self._u_tick = tickcode.u_tick_fn(self.tick_constants)
+
+    def _first_theta_tick(self, u: Sequence[float]) -> list[float]:
+        self._build_tick()
+        return self._theta_tick(u)
+
+    def _first_u_tick(self, theta_deg: Sequence[float]) -> list[float]:
+        self._build_tick()
         return self._u_tick(theta_deg)
 
     def theta_deg_tick_loop(self, u: Sequence[float]) -> list[float]:

@@ -135,8 +135,9 @@ class MixedKinematics:
             else:
                 plan.append(tickcode.Linear(j.u0, j.neutral_deg, j.theta_min_deg, j.theta_max_deg, j.up, j.down,
                                               j.inv_up, j.inv_down))
-        self._theta_tick = tickcode.theta_tick_fn(plan)
-        self._u_tick = tickcode.u_tick_fn(plan)
+        self._tick_plan = tuple(plan)
+        self._theta_tick: tickcode.TickFn = self._first_theta_tick     # generated on first use
+        self._u_tick: tickcode.TickFn = self._first_u_tick
 
     # -- vectorized ---------------------------------------------------------------------------
     def theta_deg(self, u: np.ndarray | Sequence[float]) -> np.ndarray:
@@ -207,6 +208,18 @@ class MixedKinematics:
 
     def u_from_theta_tick(self, theta: Sequence[float]) -> list[float]:
         """The tick path's inverse (generated code: the formulas of ``u_from_theta_tick_loop``)."""
+        return self._u_tick(theta)
+
+    def _build_tick(self) -> None:
+        self._theta_tick = tickcode.theta_tick_fn(self._tick_plan)      # both at once, as Kinematics does
+        self._u_tick = tickcode.u_tick_fn(self._tick_plan)
+
+    def _first_theta_tick(self, u: Sequence[float]) -> list[float]:
+        self._build_tick()
+        return self._theta_tick(u)
+
+    def _first_u_tick(self, theta: Sequence[float]) -> list[float]:
+        self._build_tick()
         return self._u_tick(theta)
 
     def theta_deg_tick_loop(self, u: Sequence[float]) -> list[float]:

@@ -65,7 +65,11 @@ class Gesture:
         self._base_arr = np.array(self.base_u, dtype=float)
         index = {c: i for i, c in enumerate(self.channels)}
         self._indexed = [(index[c], t) for c, t in self.tracks.items()]
+        self._sample = self._first_sample          # the sampler is written on first use
+
+    def _first_sample(self, t: float) -> list[float]:
         self._sample = _sampler(self._indexed, self.base_u, self.speed)
+        return self._sample(t)
 
     def sample(self, t: float) -> list[float]:
         """u of every channel of the hand (its order) at gesture time ``t`` s; holds the ends outside [0, duration].

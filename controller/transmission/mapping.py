@@ -453,6 +453,7 @@ class TendonMapping:
                                for lin in self._linear if lin is not None)
             self._fast_truncates = all(lin.truncate for lin in self._linear if lin is not None)
         # the tick path as straight-line code, servo by servo (controller/transmission/tickcode.py)
+        # now, not on first use: a mapping is built to play, and its first goals are a loop tick's
         self._goal_fn = tickcode.goal_ticks_fn(self._goal_plan())
         self._clamp_fn = tickcode.clamp_fn(tuple(zip(self.min_ticks, self.max_ticks, strict=True)))
 

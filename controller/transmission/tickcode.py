@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 GoalFn = Callable[[Sequence[float]], list[int]]
-ClampFn = Callable[[Sequence[int]], tuple[list[int], int]]
+ClampFn = Callable[[Sequence[int]], "tuple[list[int], int] | None"]   # None: not this many servos
 
 
 @dataclass(frozen=True)
