@@ -314,24 +314,31 @@ class Constraints:
         self._static_only = not self._coupled and not self._drags
         # the clamp and the first sweep as straight-line code (controller.model.tickcode): most ticks
         # end there, with no joint moved by a coupling
-        self._clamp_settled: Callable[[Sequence[float]], tuple[list[float], int, float]] = \
-            self._first_clamp_settled                            # generated on first use
+        self._clamp_settled: Callable[[Sequence[float]], tuple[list[float], int, float]] | None = None
+        self._prepared = False            # the loop serves until GENERATE_AFTER calls or prepare_tick
+        self._tick_calls = 0
 
-    def _first_clamp_settled(self, theta: Sequence[float]) -> tuple[list[float], int, float]:
+    def prepare_tick(self) -> None:
+        """Write the tick path's clamp and first sweep now (``tickcode.GENERATE_AFTER``)."""
         self._clamp_settled = tickcode.clamp_settled_fn(self.theta_min, self.theta_max, [
             tickcode.SweepJoint(j, lo, hi,
                                 tuple(tickcode.TableBound(o, xs, ys, sl, cheap) for o, xs, ys, sl, _, cheap in lows),
                                 tuple(tickcode.TableBound(o, xs, ys, sl, cheap) for o, xs, ys, sl, _, cheap in highs))
             for j, lo, hi, lows, highs in self._plan])
-        return self._clamp_settled(theta)
+        self._prepared = True
 
     # ------------------------------------------------------------------ scalar tick path
     def apply_tick(self, theta: Sequence[float]) -> tuple[list[float], tuple[str, ...]]:
         """One posture (15 degrees) → (feasible posture, names of the active constraints)."""
-        if self._drags:
+        if self._drags or not self._prepared:
+            if not self._drags:
+                self._tick_calls += 1
+                if self._tick_calls >= tickcode.GENERATE_AFTER:
+                    self.prepare_tick()
             return self.apply_tick_loop(theta)
         # the clamp and the first sweep up to the first joint it moves, as straight-line code; the
         # loop's first sweep goes on after that joint (those before it were evaluated, unmoved)
+        assert self._clamp_settled is not None
         want, passed, new = self._clamp_settled(theta)
         if type(theta) is not list:
             theta = list(theta)

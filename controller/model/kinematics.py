@@ -118,7 +118,8 @@ class Kinematics:
         self.tick_constants: tuple[tickcode.Chord, ...] = tuple(
             tickcode.Chord(*c) for c in zip(u0, rate, two_ell0, inv4ab, inv_rate, ell0, ell0_sq, four_ab, tdiv,
                                            tmin, tmax, strict=True))
-        # generated on first use (a hand loaded for a render never needs them)
+        # the loops until the path has run a while (``tickcode.GENERATE_AFTER``) or is prepared
+        self._tick_calls = 0
         self._theta_tick: tickcode.TickFn = self._first_theta_tick
         self._u_tick: tickcode.TickFn = self._first_u_tick
         col = lambda v: np.array(v, dtype=float)[:, None]  # noqa: E731  (15, 1): broadcasts along time
@@ -231,19 +232,22 @@ class Kinematics:
         """15 angles (deg) → 15 contractions, plain floats; the same formulas as ``u_from_theta``."""
         return self._u_tick(theta_deg)
 
-    def _build_tick(self) -> None:
-        """Both directions at once: whoever ticks one (play's first sample, before its loop starts)
-        soon needs the other (the recorder's u)."""
+    def prepare_tick(self) -> None:
+        """Write the tick path's code now, both directions (``tickcode.GENERATE_AFTER``)."""
         self._theta_tick = tickcode.theta_tick_fn(self.tick_constants)
         self._u_tick = tickcode.u_tick_fn(self.tick_constants)
 
     def _first_theta_tick(self, u: Sequence[float]) -> list[float]:
-        self._build_tick()
-        return self._theta_tick(u)
+        self._tick_calls += 1
+        if self._tick_calls >= tickcode.GENERATE_AFTER:
+            self.prepare_tick()
+        return self.theta_deg_tick_loop(u)
 
     def _first_u_tick(self, theta_deg: Sequence[float]) -> list[float]:
-        self._build_tick()
-        return self._u_tick(theta_deg)
+        self._tick_calls += 1
+        if self._tick_calls >= tickcode.GENERATE_AFTER:
+            self.prepare_tick()
+        return self.u_from_theta_tick_loop(theta_deg)
 
     def theta_deg_tick_loop(self, u: Sequence[float]) -> list[float]:
         """``theta_deg_tick`` as a loop over the joints (the reference the generated code follows)."""

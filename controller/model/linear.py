@@ -136,7 +136,8 @@ class MixedKinematics:
                 plan.append(tickcode.Linear(j.u0, j.neutral_deg, j.theta_min_deg, j.theta_max_deg, j.up, j.down,
                                               j.inv_up, j.inv_down))
         self._tick_plan = tuple(plan)
-        self._theta_tick: tickcode.TickFn = self._first_theta_tick     # generated on first use
+        self._tick_calls = 0
+        self._theta_tick: tickcode.TickFn = self._first_theta_tick     # the loops until GENERATE_AFTER
         self._u_tick: tickcode.TickFn = self._first_u_tick
 
     # -- vectorized ---------------------------------------------------------------------------
@@ -210,17 +211,22 @@ class MixedKinematics:
         """The tick path's inverse (generated code: the formulas of ``u_from_theta_tick_loop``)."""
         return self._u_tick(theta)
 
-    def _build_tick(self) -> None:
-        self._theta_tick = tickcode.theta_tick_fn(self._tick_plan)      # both at once, as Kinematics does
+    def prepare_tick(self) -> None:
+        """Write the tick path's code now, both directions (as ``Kinematics.prepare_tick``)."""
+        self._theta_tick = tickcode.theta_tick_fn(self._tick_plan)
         self._u_tick = tickcode.u_tick_fn(self._tick_plan)
 
     def _first_theta_tick(self, u: Sequence[float]) -> list[float]:
-        self._build_tick()
-        return self._theta_tick(u)
+        self._tick_calls += 1
+        if self._tick_calls >= tickcode.GENERATE_AFTER:
+            self.prepare_tick()
+        return self.theta_deg_tick_loop(u)
 
     def _first_u_tick(self, theta: Sequence[float]) -> list[float]:
-        self._build_tick()
-        return self._u_tick(theta)
+        self._tick_calls += 1
+        if self._tick_calls >= tickcode.GENERATE_AFTER:
+            self.prepare_tick()
+        return self.u_from_theta_tick_loop(theta)
 
     def theta_deg_tick_loop(self, u: Sequence[float]) -> list[float]:
         check_tick_values(u, len(self.joints), "u")

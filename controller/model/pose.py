@@ -48,6 +48,14 @@ class Pose:
         self._k_rows: float | np.ndarray = ks.pop() if len(ks) == 1 else np.array([[k] for _, _, k in self._rule])
 
     # ------------------------------------------------------------------------------ one tick
+    def prepare_tick(self) -> None:
+        """Write the tick path's code now (kinematics and constraints), before a realtime loop's
+        first tick, instead of after its first ``tickcode.GENERATE_AFTER`` ticks."""
+        for part in (self.kinematics, self.constraints):
+            prepare = getattr(part, "prepare_tick", None)
+            if prepare is not None:
+                prepare()
+
     def desired_tick(self, u: Sequence[float]) -> list[float]:
         """θ* after kinematics and the dip rule, before constraints (degrees)."""
         theta = self.kinematics.theta_deg_tick(u)         # a fresh list: the rule may write into it

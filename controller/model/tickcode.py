@@ -17,6 +17,11 @@ from dataclasses import dataclass
 
 TickFn = Callable[[Sequence[float]], list[float]]
 
+# A path is written out once it has run this many times (or when ``prepare_tick`` asks): until then
+# the loops serve, so that a posture or two asked for while planning or checking does not pay for
+# compiling the code (a few ms a hand); a realtime source prepares it before its first tick.
+GENERATE_AFTER = 64
+
 RAD2DEG = 180.0 / math.pi
 DEG2RAD = math.pi / 180.0
 

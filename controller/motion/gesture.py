@@ -26,6 +26,7 @@ from controller.errors import UserError
 from controller.formats.fields import Fields, to_number
 from controller.formats.yamlio import load_file
 from controller.model.posture import POSTURES
+from controller.model.tickcode import GENERATE_AFTER
 from controller.motion import curves
 from controller.motion.families import BASE_KEYS, FAMILIES, EndpointForm, PaperForm, Param, ParamKind, PointsForm
 from controller.names import CHANNELS, FINGERS, joints_of
@@ -65,11 +66,18 @@ class Gesture:
         self._base_arr = np.array(self.base_u, dtype=float)
         index = {c: i for i, c in enumerate(self.channels)}
         self._indexed = [(index[c], t) for c, t in self.tracks.items()]
-        self._sample = self._first_sample          # the sampler is written on first use
+        self._sample = self._first_sample          # the loop until the sampler is written
+        self._sample_calls = 0
+
+    def prepare_tick(self) -> None:
+        """Write the sampler now (else after ``tickcode.GENERATE_AFTER`` samples)."""
+        self._sample = _sampler(self._indexed, self.base_u, self.speed)
 
     def _first_sample(self, t: float) -> list[float]:
-        self._sample = _sampler(self._indexed, self.base_u, self.speed)
-        return self._sample(t)
+        self._sample_calls += 1
+        if self._sample_calls >= GENERATE_AFTER:
+            self.prepare_tick()
+        return self.sample_loop(t)
 
     def sample(self, t: float) -> list[float]:
         """u of every channel of the hand (its order) at gesture time ``t`` s; holds the ends outside [0, duration].

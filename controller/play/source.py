@@ -69,6 +69,11 @@ class MotionSource:
         self.total = math.inf if self.repeat == 0 else self.duration * self.repeat
         self._final_sent = False
         self.last_active: tuple[str, ...] = ()
+        # the tick path's generated code now, not in the middle of the run
+        pose.prepare_tick()
+        prepare = getattr(motion, "prepare_tick", None)
+        if prepare is not None:
+            prepare()
 
     def target(self, t: float, feedback: Feedback | None) -> list[float] | None:
         tm = max(0.0, t * self.speed)

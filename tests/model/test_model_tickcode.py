@@ -35,6 +35,7 @@ def edge_us(n: int, u0: list[float], rng: random.Random) -> list[list[float]]:
 def test_kinematics_ticks_equal_the_loops(config: str) -> None:
     setup = load_play_setup(ROOT / "configs" / config)
     kin = setup.hand.kinematics
+    kin.prepare_tick()                                       # the generated code from the first call
     n = len(setup.hand.channels)
     rng = random.Random(config)
     lo, hi = list(setup.hand.theta_min_deg), list(setup.hand.theta_max_deg)
@@ -65,6 +66,7 @@ def test_goal_ticks_and_clamp_equal_the_loops(config: str) -> None:
 def test_the_generated_code_refuses_what_the_loops_refused() -> None:
     setup = load_play_setup(ROOT / "configs" / "hand.yaml")
     kin, n = setup.hand.kinematics, len(setup.hand.channels)
+    kin.prepare_tick()
     for fn in (kin.theta_deg_tick, kin.u_from_theta_tick):
         with pytest.raises(ValueError, match="NaN"):
             fn([0.5] * (n - 1) + [math.nan])
@@ -81,6 +83,7 @@ def test_the_gesture_sampler_equals_the_loop(config: str) -> None:
     setup = load_play_setup(ROOT / "configs" / config)
     for name in ("three.yaml", "paper_fig4.yaml", "abduction/spread.yaml"):
         motion = load_motion(ROOT / "gestures" / name, setup.hand, ignore_missing=True)
+        motion.prepare_tick()
         times = [k * motion.duration / 397 for k in range(-3, 401)] + [0.0, motion.duration, math.inf]
         for t in times:
             assert_close(motion.sample(t), motion.sample_loop(t), U_TOL, f"{name} at {t}")
@@ -93,6 +96,7 @@ def test_constraints_tick_equals_the_loop(config: str) -> None:
     from controller.model.hand import load_hand
 
     cons = load_hand(ROOT / "configs" / config).constraints
+    cons.prepare_tick()
     rng = random.Random(config)
     lo, hi = cons.theta_min, cons.theta_max
     postures = [[rng.uniform(a - 10, b + 10) for a, b in zip(lo, hi, strict=True)] for _ in range(400)]
@@ -126,3 +130,25 @@ def test_every_segments_scalar_function_is_its_raw_formula() -> None:
         for k in range(101):
             t = seg.duration * k / 100
             assert_close(fn(t), seg.raw(t), U_TOL, f"{type(seg).__name__} at {t}")
+
+
+def test_the_code_is_written_after_a_while_or_when_prepared() -> None:
+    from controller.model.hand import load_hand
+    from controller.model.tickcode import GENERATE_AFTER
+
+    hand = load_hand(ROOT / "configs" / "hand.yaml")
+    kin = hand.kinematics
+    first = kin._theta_tick
+    u = list(hand.u0)
+    for _ in range(GENERATE_AFTER - 1):
+        kin.theta_deg_tick(u)
+    assert kin._theta_tick == first                         # a few postures: the loops, no compiling
+    kin.theta_deg_tick(u)
+    assert kin._theta_tick != first
+    motion = load_motion(ROOT / "gestures" / "three.yaml", hand)
+    from controller.model.pose import Pose
+    from controller.play.source import MotionSource
+
+    pose = Pose(hand, motion.given)
+    MotionSource(motion, pose)                               # a realtime source prepares everything
+    assert hand.constraints._prepared and motion._sample != motion._first_sample
