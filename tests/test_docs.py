@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ARCHITECTURE = ROOT / "docs" / "architecture.md"
 DESIGN = ROOT / "docs" / "design.md"
 README = ROOT / "README.md"
-SKIP_DIRS = {".git", ".venv", "__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache", "node_modules"}
+SKIP_DIRS = {".git", ".venv", ".venv-lerobot", "__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache", "node_modules"}
 TEXT_SUFFIXES = {".py", ".md", ".yaml", ".yml", ".toml", ".txt", ".cfg", ".ini", ".csv", ".json", ".sh", ""}
 MAX_README_LINES = 250
 

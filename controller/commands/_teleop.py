@@ -34,7 +34,8 @@ def add_source_flags(p: argparse.ArgumentParser, what: str) -> None:
                    help=f"landmark clip (.jsonl or .csv) or a video file to {what}")
     p.add_argument("--camera", type=int, metavar="N", help="read camera N instead of SOURCE (the [camera] extra)")
     p.add_argument("--model", metavar="hand_landmarker.task",
-                   help="MediaPipe's hand-landmarker model, for --camera and video files (it cannot ship with handctl)")
+                   help="MediaPipe's hand-landmarker model, for --camera and video files (default: the one the [camera] "
+                        "extra installs)")
     p.add_argument("--mirrored", action="store_true",
                    help="camera/video frames are already mirrored (a selfie view): keep MediaPipe's handedness label")
 
@@ -96,6 +97,6 @@ def settings_of(args: argparse.Namespace, hand: HandModel | None = None) -> Sett
 def camera_spec(kind: str, where: int | str, args: argparse.Namespace, duration_s: float | None = None) -> CameraSpec:
     from controller.teleop.camera import CameraSpec, check_model, require_mediapipe
 
-    check_model(args.model)
+    model = check_model(args.model)
     require_mediapipe()
-    return CameraSpec(where, args.model, args.mirrored, duration_s)
+    return CameraSpec(where, model, args.mirrored, duration_s)

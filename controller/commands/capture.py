@@ -1,7 +1,7 @@
 """``handctl capture SOURCE --out RECORDING.csv [--hand H]``: a filmed hand → the joint angles `fit` reads.
 
 SOURCE is a landmark clip (JSONL or CSV, docs/teleop.md), a video file, or ``--camera N`` (those two
-need the ``[camera]`` extra and ``--model hand_landmarker.task``). Every frame goes through the teleop
+need the ``[camera]`` extra, which installs MediaPipe's model; ``--model`` names another). Every frame goes through the teleop
 chain (angles → One Euro → retarget → the hand's constraints), the filter run forward and backward
 (no lag: the recording keeps the filmed timing; ``--causal`` filters as teleop does); frames without a
 hand or below ``--min-score`` are left out (the fit takes uneven sample times). Then ``handctl fit RECORDING.csv``

@@ -1,7 +1,7 @@
 """``handctl teleop SOURCE [--hand H] [--port P] [--record CSV]``: drive a hand from a filmed hand, live.
 
 A landmark clip replays in real time; ``--camera N`` or a video file goes through MediaPipe (the
-``[camera]`` extra, ``--model hand_landmarker.task``). Each frame: angles → One Euro → retarget → the
+``[camera]`` extra, which installs its model; ``--model`` names another). Each frame: angles → One Euro → retarget → the
 hand's constraints, then play's realtime loop (slew limit, safety policy, calibrated clamp, startup
 ramp and ramp to rest) with a streaming source (controller/teleop/stream.py). Without ``--port`` the
 built-in emulator is the hand. The status line shows the frame → goal-on-wire latency and the

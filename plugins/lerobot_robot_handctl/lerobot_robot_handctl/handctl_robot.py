@@ -1,0 +1,206 @@
+"""``HandctlRobot``: handctl's live ``Hand`` behind LeRobot's ``Robot`` interface.
+
+The hand runs handctl's realtime loop in a thread (``Hand.open``: the startup ramp, the constraints,
+the slew limit, the calibrated clamp, the safety policy). ``get_observation`` reads the newest state
+the loop already holds (no bus round trip); ``send_action`` makes the posture feasible through the
+hand's constraints, hands it to the loop (on the wire at the next deadline) and returns it;
+``disconnect`` ramps to rest and ends limp or holding, as the hand's ``safety.at_exit`` says.
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from lerobot.cameras.utils import make_cameras_from_configs
+from lerobot.robots import Robot
+from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
+
+from .config_handctl import HandctlRobotConfig
+from .features import joint_features, joint_key, parse_action, servo_features
+from .hands import resolve_hand
+from .trace import Trace
+
+CALIBRATION_SUFFIX = ".handctl.yaml"
+
+
+class HandctlRobot(Robot):
+    """See the module docstring and docs/lerobot.md."""
+
+    config_class = HandctlRobotConfig
+    name = "handctl"
+
+    def __init__(self, config: HandctlRobotConfig) -> None:
+        super().__init__(config)
+        self.config = config
+        self.hand_path = resolve_hand(config.hand)
+        self.setup = self._load_setup()
+        model = self.setup.hand
+        self.channels: tuple[str, ...] = tuple(getattr(model, "channels", None) or _fixed_channels())
+        self.servo_ids: tuple[int, ...] = tuple(self.setup.mapping.ids)
+        self.constraints = model.constraints
+        self.cameras = make_cameras_from_configs(config.cameras)
+        self.hand_options: dict[str, Any] = {}    # more Hand.open options (benchmarks: wrap_bus)
+        self._hand: Any = None
+        self._command: list[float] = []
+        self._keys = [joint_key(ch) for ch in self.channels]
+        self._trace: Trace | None = None
+
+    # -- where the calibration is -------------------------------------------------------------------
+    @property
+    def handctl_calibration_fpath(self) -> Path:
+        """Where ``calibrate()`` writes handctl's calibration file: beside LeRobot's ``<id>.json``."""
+        return self.calibration_dir / f"{self.id}{CALIBRATION_SUFFIX}"
+
+    def calibration_file(self) -> str | None:
+        """The calibration the hand runs with: the option, else a stored one, else the hand's own (None)."""
+        if self.config.calibration is not None:
+            return self.config.calibration
+        stored = self.handctl_calibration_fpath
+        return str(stored) if stored.is_file() else None
+
+    def _load_setup(self) -> Any:
+        from controller.play.config import load_play_setup
+
+        return load_play_setup(self.hand_path, self.calibration_file())
+
+    # -- features -----------------------------------------------------------------------------------
+    @cached_property
+    def observation_features(self) -> dict[str, type | tuple]:
+        features: dict[str, type | tuple] = dict(joint_features(self.channels))
+        if self.config.servo_feedback:
+            features.update(servo_features(self.servo_ids))
+        for key, cam in self.config.cameras.items():
+            features[key] = (cam.height, cam.width, 3)
+        return features
+
+    @cached_property
+    def action_features(self) -> dict[str, type]:
+        return joint_features(self.channels)
+
+    # -- connection ---------------------------------------------------------------------------------
+    @property
+    def is_connected(self) -> bool:
+        return self._hand is not None and all(cam.is_connected for cam in self.cameras.values())
+
+    @property
+    def is_calibrated(self) -> bool:
+        """The built-in emulator is what its hand config says; a real hand needs a measured calibration
+        (the shipped files are ``method: nominal``)."""
+        return self.config.port is None or self.setup.calibration.method != "nominal"
+
+    def connect(self, calibrate: bool = True) -> None:
+        if self._hand is not None:
+            raise DeviceAlreadyConnectedError(f"{self} is already connected")
+        if calibrate and not self.is_calibrated:
+            self.calibrate()
+        self._open()
+        try:
+            for cam in self.cameras.values():
+                cam.connect()
+            self.configure()
+        except BaseException:
+            self._close()
+            raise
+
+    def _open(self) -> None:
+        from controller import Hand
+
+        if self.config.trace:
+            self._trace = Trace(self.config.trace)
+        self._hand = Hand.open(self.hand_path, port=self.config.port, rate_hz=self.config.rate_hz,
+                               calibration=self.calibration_file(), **self.hand_options)
+        state = self._hand.state()
+        self._command = [float(state.commanded[ch]) for ch in self.channels]
+
+    def configure(self) -> None:
+        """Nothing to do: handctl sets every servo's mode and limits when the hand opens."""
+
+    def calibrate(self) -> None:
+        """``handctl calibrate`` on this hand (tendon servos reeled to their stops, 1:1 servos to their
+        hard stops), written in handctl's format to ``<calibration_dir>/<id>.handctl.yaml``; the hand
+        then runs with it. On a real port handctl asks before anything moves."""
+        was_open = self._hand is not None
+        if was_open:
+            self._close()
+        out = self.handctl_calibration_fpath
+        cmd = [sys.executable, "-m", "controller", "calibrate", "--hand", self.hand_path, "--out", str(out)]
+        cmd += ["--port", self.config.port] if self.config.port is not None else ["--yes"]
+        code = subprocess.run(cmd, check=False).returncode
+        if code != 0:
+            raise RuntimeError(f"handctl calibrate exited {code} (its message is above); {out} "
+                               f"{'was written for the servos it measured' if out.is_file() else 'was not written'}")
+        if self.config.calibration is not None:
+            print(f"handctl: calibration written to {out}; the robot keeps --robot.calibration="
+                  f"{self.config.calibration} until that option is dropped", file=sys.stderr)
+        self.setup = self._load_setup()
+        if was_open:
+            self._open()
+
+    # -- the loop -----------------------------------------------------------------------------------
+    def _live(self) -> Any:
+        if self._hand is None:
+            raise DeviceNotConnectedError(f"{self} is not connected; call connect() first")
+        return self._hand
+
+    def get_observation(self) -> dict[str, Any]:
+        hand = self._live()
+        state = hand.state()
+        joints = state.joints
+        obs: dict[str, Any] = {key: float(joints[ch]) for key, ch in zip(self._keys, self.channels, strict=True)}
+        if self.config.servo_feedback:
+            for sid in self.servo_ids:
+                obs[f"servo{sid}.load"] = _or_nan(state.load.get(sid))
+                obs[f"servo{sid}.temperature"] = _or_nan(state.temperature_c.get(sid))
+        for key, cam in self.cameras.items():
+            obs[key] = cam.read_latest()
+        if self._trace is not None:
+            self._trace.observation(state.t, obs)
+        return obs
+
+    def send_action(self, action: dict[str, Any]) -> dict[str, Any]:
+        hand = self._live()
+        values = parse_action(action, self.channels, "send_action")
+        posture = list(self._command)
+        for i, x in values.items():
+            posture[i] = x
+        feasible = [float(v) for v in self.constraints.apply_tick(posture)[0]]
+        hand.set_pose(dict(zip(self.channels, feasible, strict=True)))
+        self._command = feasible
+        sent = dict(zip(self._keys, feasible, strict=True))
+        if self._trace is not None:
+            self._trace.action(action, sent)
+        return sent
+
+    def disconnect(self) -> None:
+        if self._hand is None:
+            raise DeviceNotConnectedError(f"{self} is not connected")
+        self._close()
+
+    def _close(self) -> None:
+        hand, self._hand = self._hand, None
+        try:
+            for cam in self.cameras.values():
+                if cam.is_connected:
+                    cam.disconnect()
+        finally:
+            try:
+                if hand is not None:
+                    hand.close()      # ramp to rest, then torque off or hold (safety.at_exit)
+            finally:
+                if self._trace is not None:
+                    self._trace.close()
+                    self._trace = None
+
+
+def _fixed_channels() -> tuple[str, ...]:
+    from controller.names import CHANNELS
+
+    return tuple(CHANNELS)
+
+
+def _or_nan(value: float | None) -> float:
+    return float(value) if value is not None and math.isfinite(value) else math.nan
