@@ -9,7 +9,6 @@ hand's constraints, hands it to the loop (on the wire at the next deadline) and 
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
 from functools import cached_property
 from pathlib import Path
@@ -87,6 +86,12 @@ class HandctlRobot(Robot):
         return self._hand is not None and all(cam.is_connected for cam in self.cameras.values())
 
     @property
+    def hand(self) -> Any:
+        """The live ``controller.Hand`` while connected (docs/live.md: play a gesture, read ``info()``),
+        else None."""
+        return self._hand
+
+    @property
     def is_calibrated(self) -> bool:
         """The built-in emulator is what its hand config says; a real hand needs a measured calibration
         (the shipped files are ``method: nominal``)."""
@@ -121,21 +126,19 @@ class HandctlRobot(Robot):
 
     def calibrate(self) -> None:
         """``handctl calibrate`` on this hand (tendon servos reeled to their stops, 1:1 servos to their
-        hard stops), written in handctl's format to ``<calibration_dir>/<id>.handctl.yaml``; the hand
-        then runs with it. On a real port handctl asks before anything moves."""
+        hard stops; docs/lerobot.md), written in handctl's format to ``<calibration_dir>/<id>.handctl.yaml``;
+        the hand then runs with it. On a real port handctl asks before anything moves."""
+        from .calibration import calibrate_hand
+
         was_open = self._hand is not None
         if was_open:
             self._close()
         out = self.handctl_calibration_fpath
-        cmd = [sys.executable, "-m", "controller", "calibrate", "--hand", self.hand_path, "--out", str(out)]
-        cmd += ["--port", self.config.port] if self.config.port is not None else ["--yes"]
-        code = subprocess.run(cmd, check=False).returncode
-        if code != 0:
-            raise RuntimeError(f"handctl calibrate exited {code} (its message is above); {out} "
-                               f"{'was written for the servos it measured' if out.is_file() else 'was not written'}")
+        calibrate_hand(self.setup, self.hand_path, self.config.port, out)
+        print(f"handctl: calibration written to {out}", file=sys.stderr)
         if self.config.calibration is not None:
-            print(f"handctl: calibration written to {out}; the robot keeps --robot.calibration="
-                  f"{self.config.calibration} until that option is dropped", file=sys.stderr)
+            print(f"handctl: note: this robot keeps running with --robot.calibration={self.config.calibration} "
+                  f"until that option is dropped", file=sys.stderr)
         self.setup = self._load_setup()
         if was_open:
             self._open()
