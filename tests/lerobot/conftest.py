@@ -21,6 +21,5 @@ if importlib.util.find_spec("lerobot") is not None:
     for _name, _sub in (("HF_HOME", "hf"), ("HF_LEROBOT_HOME", "lerobot")):
         os.environ[_name] = os.path.join(_HOME, _sub)
     os.environ["HF_HUB_OFFLINE"] = "1"
-    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
 elif os.environ.get("HANDCTL_REQUIRE_LEROBOT") == "1":
     raise RuntimeError("HANDCTL_REQUIRE_LEROBOT=1 but LeRobot is not installed in this venv (.ci/steps/lerobot.sh)")
