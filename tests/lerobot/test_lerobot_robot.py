@@ -250,3 +250,16 @@ def test_a_real_port_with_a_nominal_calibration_is_not_calibrated() -> None:
 
     kinds = servo_kinds(robot.setup)
     assert kinds == {"linear": [1, 2, 3, 4], "tendon": [5, 6, 8, 9, 11, 12, 14, 15], "coupled": [7, 10, 13, 16]}
+
+
+def test_port_auto_is_passed_to_handctl_which_answers_in_one_line() -> None:
+    """``--robot.port=auto`` goes to handctl as it is (finding the hand is handctl's job): whatever
+    handctl says about it is one line, and nothing is left running."""
+    from controller.errors import UserError
+
+    robot = make_robot(port="auto")
+    assert robot.config.port == "auto" and not robot.is_calibrated
+    with pytest.raises(UserError) as err:
+        robot.connect(calibrate=False)
+    assert "auto" in str(err.value) and "\n" not in str(err.value)
+    assert not robot.is_connected and robot.hand is None
