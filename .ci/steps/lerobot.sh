@@ -26,6 +26,8 @@ else
     echo "lerobot step: building $venv ($lerobot, torch from $requirements)"
     rm -f "$stamp"
     "$python" -m venv "$venv"
+    pip install -q $(grep -E '^(torch|torchvision)==' "$requirements")     # from disk where it lies there
+    echo "lerobot step: torch installed after $(( $(date +%s) - started )) s"
     pip install -q -r "$requirements"
     pip install -q --no-deps "$lerobot"
     pip install -q --no-deps -e . -e plugins/lerobot_robot_handctl -e plugins/lerobot_teleoperator_handctl
