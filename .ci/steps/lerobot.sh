@@ -12,7 +12,9 @@ requirements=.ci/steps/lerobot-requirements.txt
 lerobot=lerobot==0.4.4
 started=$(date +%s)
 
-pip() {   # pip in the venv, without the lines about local index folders this machine does not have
+pip() {   # pip in the venv, without the lines about local index folders this machine does not have.
+    # --no-compile: byte-compiling every file of torch's 5 GB takes longer than unpacking them; Python
+    # compiles what the tests import, once.
     "$venv/bin/python" -m pip --disable-pip-version-check "$@" \
         2> >(grep -v -e 'is neither a file nor a directory' -e "pip's dependency resolver does not" \
                      -e '^lerobot 0.4.4 requires' >&2)
@@ -26,11 +28,11 @@ else
     echo "lerobot step: building $venv ($lerobot, torch from $requirements)"
     rm -f "$stamp"
     "$python" -m venv "$venv"
-    pip install -q $(grep -E '^(torch|torchvision)==' "$requirements")     # from disk where it lies there
+    pip install -q --no-compile $(grep -E '^(torch|torchvision)==' "$requirements")     # from disk where it lies there
     echo "lerobot step: torch installed after $(( $(date +%s) - started )) s"
-    pip install -q -r "$requirements"
-    pip install -q --no-deps "$lerobot"
-    pip install -q --no-deps -e . -e plugins/lerobot_robot_handctl -e plugins/lerobot_teleoperator_handctl
+    pip install -q --no-compile -r "$requirements"
+    pip install -q --no-compile --no-deps "$lerobot"
+    pip install -q --no-compile --no-deps -e . -e plugins/lerobot_robot_handctl -e plugins/lerobot_teleoperator_handctl
     echo "$inputs" > "$stamp"
     echo "lerobot step: $venv built in $(( $(date +%s) - started )) s"
 fi
