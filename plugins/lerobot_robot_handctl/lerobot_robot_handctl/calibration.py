@@ -32,7 +32,7 @@ def calibrate_hand(setup: Any, hand_path: str, port: str | None, out: Path) -> N
     if not runs:
         raise RuntimeError(f"{setup.hand.name}: no servo handctl calibrate can measure (coupled servos only)")
     if len(runs) == 1 and len(runs[0][1]) == len(setup.mapping.ids):
-        _run(hand_path, port, None, out)
+        _run(hand_path, port, None, out, out)
         return
     parts: dict[int, Any] = {}
     temps = []
@@ -40,7 +40,7 @@ def calibrate_hand(setup: Any, hand_path: str, port: str | None, out: Path) -> N
         for kind, ids in runs:
             temp = out.with_name(f".{out.name}.{kind}.part.yaml")
             temps.append(temp)
-            _run(hand_path, port, ids, temp)
+            _run(hand_path, port, ids, temp, out)
             from controller.transmission.calibration_file import load_calibration
 
             measured = load_calibration(temp)
@@ -52,16 +52,16 @@ def calibrate_hand(setup: Any, hand_path: str, port: str | None, out: Path) -> N
                 temp.unlink()
 
 
-def _run(hand_path: str, port: str | None, ids: list[int] | None, out: Path) -> None:
-    cmd = [sys.executable, "-m", "controller", "calibrate", "--hand", hand_path, "--out", str(out)]
+def _run(hand_path: str, port: str | None, ids: list[int] | None, dest: Path, out: Path) -> None:
+    cmd = [sys.executable, "-m", "controller", "calibrate", "--hand", hand_path, "--out", str(dest)]
     if ids is not None:
         cmd += ["--ids", ",".join(map(str, ids))]
     cmd += ["--port", port] if port is not None else ["--yes"]     # the emulator: nothing real moves
     code = subprocess.run(cmd, check=False).returncode
     if code != 0:
         which = "" if ids is None else f" --ids {','.join(map(str, ids))}"
-        raise RuntimeError(f"handctl calibrate{which} exited {code} (its message is above); {out} is not "
-                           f"the robot's calibration")
+        what = "its message above says what it wrote" if dest == out else f"{out} was not written"
+        raise RuntimeError(f"handctl calibrate{which} exited {code} on {hand_path}; {what}")
 
 
 def _merge(setup: Any, measured: dict[int, Any], kept: list[int], out: Path) -> None:

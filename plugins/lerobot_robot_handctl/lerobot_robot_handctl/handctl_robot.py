@@ -134,14 +134,16 @@ class HandctlRobot(Robot):
         if was_open:
             self._close()
         out = self.handctl_calibration_fpath
-        calibrate_hand(self.setup, self.hand_path, self.config.port, out)
-        print(f"handctl: calibration written to {out}", file=sys.stderr)
-        if self.config.calibration is not None:
-            print(f"handctl: note: this robot keeps running with --robot.calibration={self.config.calibration} "
-                  f"until that option is dropped", file=sys.stderr)
-        self.setup = self._load_setup()
-        if was_open:
-            self._open()
+        try:
+            calibrate_hand(self.setup, self.hand_path, self.config.port, out)
+            print(f"handctl: calibration written to {out}", file=sys.stderr)
+            if self.config.calibration is not None:
+                print(f"handctl: note: this robot keeps running with --robot.calibration={self.config.calibration} "
+                      f"until that option is dropped", file=sys.stderr)
+            self.setup = self._load_setup()
+        finally:
+            if was_open:          # connected before, connected after, whatever the calibration did
+                self._open()
 
     # -- the loop -----------------------------------------------------------------------------------
     def _live(self) -> Any:
