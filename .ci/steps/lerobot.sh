@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=${LEROBOT_VENV:-.venv-lerobot}
-python=${LEROBOT_PYTHON:-python3.11}
+python=${LEROBOT_PYTHON:-$(command -v python3.11 || command -v python3)}
 requirements=.ci/steps/lerobot-requirements.txt
 lerobot=lerobot==0.4.4
 started=$(date +%s)
@@ -27,7 +27,7 @@ if [ -x "$venv/bin/python" ] && [ "$(cat "$stamp" 2>/dev/null)" = "$inputs" ]; t
 else
     echo "lerobot step: building $venv ($lerobot, torch from $requirements)"
     rm -f "$stamp"
-    "$python" -m venv "$venv"
+    "$python" -m venv --clear "$venv"     # inputs changed (or a first run): from scratch
     pip install -q --no-compile $(grep -E '^(torch|torchvision)==' "$requirements")     # from disk where it lies there
     echo "lerobot step: torch installed after $(( $(date +%s) - started )) s"
     pip install -q --no-compile -r "$requirements"
@@ -37,5 +37,5 @@ else
     echo "lerobot step: $venv built in $(( $(date +%s) - started )) s"
 fi
 # pyproject's addopts ask for pytest-xdist, which this venv does not have: one process, in order.
+# pytest's summary is the step's last line.
 HANDCTL_REQUIRE_LEROBOT=1 "$venv/bin/python" -m pytest tests/lerobot -o addopts="" -p no:cacheprovider -q -rs
-echo "lerobot step: done in $(( $(date +%s) - started )) s"
