@@ -157,3 +157,18 @@ def test_lerobot_teleoperate_drives_the_emulated_hand_from_a_landmark_clip(clip:
     commands = frame_commands(clip, model)
     frames = match_in_order(given, commands)
     assert frames[-1] == len(commands) - 1
+
+
+def test_a_camera_without_the_camera_extra_is_one_line_on_connect() -> None:
+    """``--teleop.camera=N`` and video files go through MediaPipe (handctl's [camera] extra, with its
+    model); where the extra is missing, connect() says so in one line."""
+    import importlib.util
+
+    if importlib.util.find_spec("mediapipe") is not None and importlib.util.find_spec("hand_tracking") is not None:
+        pytest.skip("the [camera] extra is installed here; this checks its absence")
+    for options in ({"camera": 0}, {"source": "film.mp4"}):
+        teleop = make_teleop("handctl_landmarks", **options)
+        with pytest.raises(ValueError) as err:
+            teleop.connect()
+        assert "[camera] extra" in str(err.value) and "\n" not in str(err.value), str(err.value)
+        assert not teleop.is_connected
