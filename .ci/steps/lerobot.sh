@@ -1,38 +1,49 @@
 #!/usr/bin/env bash
 # LeRobot's own code against handctl's plugins (issue 25; docs/lerobot.md, "CI"): a venv of its own
-# (.venv-lerobot, Python 3.11) with LeRobot 0.4.4, torch 2.14.1 and handctl and both plugins installed
-# editable, then the tests of tests/lerobot with pytest (in the main venv they skip: no LeRobot there).
-# Re-run: the venv is kept while its inputs (this script, the requirements, the pyproject files) are
+# (.venv-lerobot, Python 3.12) with LeRobot 0.6.1 as pip resolves it (lerobot[core-scripts], the extra
+# LeRobot names for its record/replay/teleoperate/calibrate scripts; torch 2.11.0), handctl and both
+# plugins installed editable, every version frozen in lerobot-constraints.txt; then the tests of
+# tests/lerobot with pytest (in the main venv they skip: no LeRobot there).
+# Re-run: the venv is kept while its inputs (this script, the constraints, the pyproject files) are
 # unchanged, so a second run only runs the tests. LEROBOT_VENV and LEROBOT_PYTHON override the defaults.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=${LEROBOT_VENV:-.venv-lerobot}
-python=${LEROBOT_PYTHON:-$(command -v python3.11 || command -v python3)}
-requirements=.ci/steps/lerobot-requirements.txt
-lerobot=lerobot==0.4.4
+python=${LEROBOT_PYTHON:-}
+if [ -z "$python" ]; then     # LeRobot 0.6.1 needs Python >= 3.12: python3.12, else pyenv's newest 3.12
+    for candidate in python3.12 $(ls -d "$(pyenv root 2>/dev/null || echo /root/.pyenv)"/versions/3.12*/bin/python3.12 \
+                                  2>/dev/null | sort -V | tail -n 1); do
+        if "$candidate" -c 'import sys; assert sys.version_info[:2] == (3, 12)' 2>/dev/null; then
+            python=$candidate
+            break
+        fi
+    done
+fi
+if [ -z "$python" ]; then
+    echo "lerobot step: no Python 3.12 here (LeRobot 0.6.1 needs it); set LEROBOT_PYTHON" >&2
+    exit 1
+fi
+constraints=.ci/steps/lerobot-constraints.txt
+lerobot="lerobot[core-scripts]==0.6.1"
 started=$(date +%s)
 
 pip() {   # pip in the venv, without the lines about local index folders this machine does not have.
     # --no-compile: byte-compiling every file of torch's 5 GB takes longer than unpacking them; Python
     # compiles what the tests import, once.
-    "$venv/bin/python" -m pip --disable-pip-version-check "$@" \
-        2> >(grep -v -e 'is neither a file nor a directory' -e "pip's dependency resolver does not" \
-                     -e '^lerobot 0.4.4 requires' >&2)
+    "$venv/bin/python" -m pip --disable-pip-version-check "$@" 2> >(grep -v 'is neither a file nor a directory' >&2)
 }
 
-inputs=$(cat "$0" "$requirements" pyproject.toml plugins/*/pyproject.toml | sha256sum | cut -d' ' -f1)
+inputs=$(cat "$0" "$constraints" pyproject.toml plugins/*/pyproject.toml | sha256sum | cut -d' ' -f1)
 stamp="$venv/.handctl-inputs"
 if [ -x "$venv/bin/python" ] && [ "$(cat "$stamp" 2>/dev/null)" = "$inputs" ]; then
     echo "lerobot step: $venv is up to date"
 else
-    echo "lerobot step: building $venv ($lerobot, torch from $requirements)"
+    echo "lerobot step: building $venv ($lerobot, versions from $constraints)"
     rm -f "$stamp"
     "$python" -m venv --clear "$venv"     # inputs changed (or a first run): from scratch
-    pip install -q --no-compile $(grep -E '^(torch|torchvision)==' "$requirements")     # from disk where it lies there
-    echo "lerobot step: torch installed after $(( $(date +%s) - started )) s"
-    pip install -q --no-compile -r "$requirements"
-    pip install -q --no-compile --no-deps "$lerobot"
-    pip install -q --no-compile --no-deps -e . -e plugins/lerobot_robot_handctl -e plugins/lerobot_teleoperator_handctl
+    pip install -q --no-compile -c "$constraints" "$lerobot" pytest pytest-timeout \
+        -e . -e plugins/lerobot_robot_handctl -e plugins/lerobot_teleoperator_handctl
+    pip check
     echo "$inputs" > "$stamp"
     echo "lerobot step: $venv built in $(( $(date +%s) - started )) s"
 fi
