@@ -1,19 +1,21 @@
 """Checking live commands before anything moves: channel names, numbers, ranges, durations.
 
-Every check raises ``ValueError`` naming the channel and what is expected; a command that fails
-one check changes nothing (the whole command is checked before any of it is used).
+Every check raises ``ValueError`` naming the channel and what is expected — also for a number no
+float can hold (``10**400``), which ``float()`` would raise as ``OverflowError``; a command that
+fails one check changes nothing (the whole command is checked before any of it is used). The
+ranges are those of ``controller.formats.bounds`` (docs/play.md, "Bounds").
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from numbers import Real
 from typing import Any
 
+from controller.formats import bounds
 from controller.names import CHANNELS
 
-DEG_LIMIT = 360.0          # a joint angle beyond ±this is no posture (the constraints clamp the rest)
-MAX_DURATION_S = 3600.0
+DEG_LIMIT = bounds.JOINT_DEG.hi      # a joint angle beyond ±this is no posture (the constraints clamp the rest)
+MAX_DURATION_S = bounds.TRANSITION_S.hi
 
 
 def channels_of(hand: Any) -> tuple[str, ...]:
@@ -23,13 +25,23 @@ def channels_of(hand: Any) -> tuple[str, ...]:
 
 
 def number(channel: str, value: object, unit: str) -> float:
-    """One finite number for ``channel`` (bools and strings are not numbers)."""
+    """One finite number for ``channel`` (bools and strings are not numbers, and an integer beyond
+    any float is not finite)."""
+    x = bounds.finite(value)
+    if x is not None:
+        return x
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise ValueError(f"{channel}: {value!r} is not a number (expected {unit})")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ValueError(f"{channel}: {x} is not a finite number (expected {unit})")
-    return x
+        raise ValueError(f"{channel}: {_shown(value)} is not a number (expected {unit})")
+    try:
+        shown = str(float(value))           # nan, inf
+    except OverflowError:
+        shown = "an integer beyond any float"
+    raise ValueError(f"{channel}: {shown} is not a finite number (expected {unit})")
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def joint_command(values: object, channels: Sequence[str], what: str = "set_pose") -> dict[int, float]:
@@ -64,6 +76,14 @@ def duration(value: object) -> float | None:
     if value is None:
         return None
     x = number("duration", value, "seconds")
-    if not 0.0 < x <= MAX_DURATION_S:
+    if not bounds.TRANSITION_S.contains(x):
         raise ValueError(f"duration: {x:g} s is out of range (expected 0 < duration <= {MAX_DURATION_S:g} s)")
+    return x
+
+
+def rate(value: object, name: str = "rate_hz") -> float:
+    """A loop rate in (0, 2000] Hz (``bounds.RATE_HZ``)."""
+    x = number(name, value, "Hz")
+    if not bounds.RATE_HZ.contains(x):
+        raise ValueError(f"{name}: {x:g} is out of range (expected 0 < {name} <= {bounds.RATE_HZ.hi:g} Hz)")
     return x
