@@ -44,9 +44,11 @@ def test_in_range_values_pass_and_the_bounds_are_the_stated_ones() -> None:
 @pytest.mark.parametrize("field", ["joints", "u", "duration", "t"])
 def test_a_400_digit_integer_from_the_network_is_a_rejected_message(field: str) -> None:
     huge = "1" + "0" * 400
-    body = {"joints": '{"index.mcp": %s}' % huge, "u": '{"index.mcp": %s}' % huge}.get(field)
-    text = ('{"joints": {"index.mcp": 1.0}, "%s": %s}' % (field, huge) if body is None
-            else '{"%s": %s}' % (field, body))
+    inner = '{"index.mcp": ' + huge + "}"
+    if field in ("joints", "u"):
+        text = '{"' + field + '": ' + inner + "}"
+    else:
+        text = '{"joints": {"index.mcp": 1.0}, "' + field + '": ' + huge + "}"
     json.loads(text)                                         # valid JSON: an int Python's json reads exactly
     with pytest.raises(wire.Rejected) as info:
         wire.parse_pose(text.encode(), CHANNELS)
@@ -54,9 +56,8 @@ def test_a_400_digit_integer_from_the_network_is_a_rejected_message(field: str) 
 
 
 def test_set_pose_on_an_open_hand_refuses_an_integer_beyond_any_float() -> None:
-    from firmware_sim import Emulator
-
     from controller import Hand
+    from firmware_sim import Emulator
 
     with Emulator(protocol="dynamixel", hand=HAND) as emu, Hand.open(port=emu.port) as hand:
         for value in (10**400, math.nan, True, "40"):
