@@ -2,8 +2,10 @@
 
 Renders the gesture or sequence offline (kinematics, dip rule, constraints, as ``render``) and
 plays it on a live 3D view of the hand served at http://127.0.0.1:PORT/ (viser, the optional
-[view] extra; nothing is fetched from the internet). A time slider scrubs, a checkbox pauses; the
-panel beside the hand shows the spectrum and the constraints acting. Ctrl-C ends it.
+[view] extra; nothing is fetched from the internet). Only browsers that reach it by a loopback name
+(or a name given with ``--allow-host``) are served (controller/commands/_viewer.py). A time slider
+scrubs, a checkbox pauses; the panel beside the hand shows the spectrum and the constraints acting.
+Ctrl-C ends it.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import time
 
 from controller.commands._flags import add_ignore_missing
 from controller.errors import UserError
+from controller.formats.bounds import FPS, RUN_S, SPEED
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,9 +31,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="an object to show, e.g. cylinder:radius=0.02,height=0.1,pos=0,-0.035,0.115")
     p.add_argument("--port", type=int, default=8080, help="local port to serve on (default 8080; the next free one "
                                                         "if taken)")
-    p.add_argument("--speed", type=float, default=1.0, help="playback time scale (default 1)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
-    p.add_argument("--for", dest="for_s", type=float, metavar="SECONDS", help="stop after this long (default: Ctrl-C)")
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="also answer browsers that reach the view by NAME (a name of this machine that resolves to "
+                        "127.0.0.1); repeatable. Default: localhost, 127.0.0.1 and [::1] only")
+    p.add_argument("--speed", type=float, default=1.0, help=f"playback time scale, {SPEED.lo:g}..{SPEED.hi:g} "
+                                                            f"(default 1)")
+    p.add_argument("--fps", type=float, default=30.0, help=f"frames per second, {FPS.lo:g}..{FPS.hi:g} (default 30)")
+    p.add_argument("--for", dest="for_s", type=float, metavar="SECONDS",
+                   help=f"stop after this long, at most {RUN_S.hi:g} s (default: Ctrl-C)")
     add_ignore_missing(p)
     p.set_defaults(func=run)
 
@@ -39,19 +47,22 @@ def run(args: argparse.Namespace) -> int:
     from controller.commands._mjcf import describe_hand, hand_channels, parse_objects
     from controller.commands._scene import HandScene
     from controller.commands._validation import print_warnings
-    from controller.commands._viewer import Frame, HandViewer
+    from controller.commands._viewer import Frame, HandViewer, check_port, view_access
     from controller.model.hand import load_hand
     from controller.model.pose import Pose
     from controller.motion.load import load_motion
     from controller.motion.render import render
     from firmware_sim.mjcf import Side
 
-    if not 0.01 <= args.speed <= 100:
-        raise UserError(f"--speed must be within 0.01..100, got {args.speed:g}")
-    if not 1 <= args.fps <= 120:
-        raise UserError(f"--fps must be within 1..120, got {args.fps:g}")
-    if not 0 < args.port < 65536:
-        raise UserError(f"--port must be 1..65535, got {args.port}")
+    if not SPEED.contains(args.speed):
+        raise UserError(f"--speed must be within {SPEED.lo:g}..{SPEED.hi:g}, got {args.speed:g}")
+    if not FPS.contains(args.fps):
+        raise UserError(f"--fps must be within {FPS.lo:g}..{FPS.hi:g}, got {args.fps:g}")
+    if args.for_s is not None and not RUN_S.contains(args.for_s):
+        raise UserError(f"--for must be a number of seconds within 0 < --for <= {RUN_S.hi:g} (a day), "
+                        f"got {args.for_s:g}")
+    check_port(args.port, "--port")
+    access = view_access(args.allow_host)
     objects = parse_objects(args.object)
     hand = load_hand(args.hand)
     motion = load_motion(args.gesture, hand, ignore_missing=args.ignore_missing)
@@ -61,12 +72,12 @@ def run(args: argparse.Namespace) -> int:
     channels = hand_channels(hand)
     side = Side(args.side) if args.side else Side(getattr(getattr(hand, "side", None), "value", "right"))
     scene = HandScene(describe_hand(hand, (), side), channels, objects)
-    viewer = HandViewer(scene, args.port, title=f"handctl view: {motion.name}")
+    viewer = HandViewer(scene, args.port, title=f"handctl view: {motion.name}", access=access)
     gui = viewer.server.gui
     duration = float(rendered.t[-1])
     slider = gui.add_slider("time (s)", min=0.0, max=max(duration, 1e-3), step=1.0 / args.fps, initial_value=0.0)
     playing = gui.add_checkbox("play", initial_value=True)
-    print(f"handctl: view of {motion.name} ({duration:g} s) at {viewer.url} (Ctrl-C stops)", file=sys.stderr)
+    print(f"handctl: view of {motion.name} ({duration:g} s) at {viewer.where()} (Ctrl-C stops)", file=sys.stderr)
     period = 1.0 / args.fps
     start = time.monotonic()
     t = 0.0
