@@ -16,7 +16,10 @@ CSV: a header with ``t, lm0.x, lm0.y, lm0.z, ... lm20.z`` and optionally ``hande
 ``Right``) and ``score``; a row whose landmark cells are all empty is a dropout.
 
 Files are refused before they are read when they are not regular files (a FIFO, a device, a
-directory) or larger than ``MAX_CLIP_BYTES``; a JSONL line longer than ``MAX_LINE_BYTES`` is refused.
+directory) or larger than ``MAX_CLIP_BYTES``; a line longer than ``MAX_LINE_BYTES`` (JSONL or CSV) is
+refused, and so is a CSV row the csv module cannot read (a quoted cell running on). Times are bounded
+(``controller.formats.bounds``): every ``t`` within ±10^10 s (epoch seconds fit) and the last at most
+24 h after the first, so no frame of a replay is due in a thousand years.
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.errors import UserError
+from controller.formats.bounds import CLIP_S, TIME_S, finite
 from controller.formats.safe_read import read_bytes
 from controller.teleop.layout import N_LANDMARKS, Side
 
@@ -198,11 +202,17 @@ def _side(value: object, source: str, line: int) -> Side:
 
 def _number(value: object, what: str, source: str, line: int) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise UserError(f"{what} must be a number, got {value!r}", source, line)
-    number = float(value)
-    if not math.isfinite(number):
-        raise UserError(f"{what} is {number}; expected a finite number", source, line)
+        raise UserError(f"{what} must be a number, got {_short(value)}", source, line)
+    number = finite(value)
+    if number is None:
+        shown = "an integer beyond any float" if isinstance(value, int) else str(value)
+        raise UserError(f"{what} is {shown}; expected a finite number", source, line)
     return number
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _points(pts: object, source: str, line: int) -> list[list[float]]:
@@ -233,13 +243,21 @@ def _image(value: object, source: str, line: int) -> tuple[float, float]:
 
 
 class _Order:
-    """Time must go strictly forward."""
+    """Time must go strictly forward, within ``TIME_S`` and at most ``CLIP_S`` after the first frame."""
 
     def __init__(self, source: str) -> None:
         self.source = source
+        self.first: float | None = None
         self.last: tuple[float, int] | None = None
 
     def check(self, t: float, line: int) -> None:
+        if not TIME_S.contains(t):
+            raise UserError(f"time {t:g} s is out of range (expected {TIME_S.expected()})", self.source, line)
+        if self.first is None:
+            self.first = t
+        elif t - self.first > CLIP_S.hi:
+            raise UserError(f"time {t:g} s is {t - self.first:.4g} s after the first frame's {self.first:g} s; a clip "
+                            f"lasts at most {CLIP_S.hi:g} s (a day): split it", self.source, line)
         if self.last is not None and t <= self.last[0]:
             how = "repeats" if t == self.last[0] else "goes back from"
             raise UserError(f"time {t:g} s {how} the previous frame's {self.last[0]:g} s (line {self.last[1]}); "
@@ -248,13 +266,33 @@ class _Order:
 
 
 # ------------------------------------------------------------------------------------------- CSV
+def _bounded_lines(text: str, source: str) -> Iterator[str]:
+    for index, raw in enumerate(text.splitlines()):
+        if len(raw) > MAX_LINE_BYTES:
+            raise UserError(f"line is {len(raw)} characters, over the {MAX_LINE_BYTES >> 10} KiB a frame may have",
+                            source, index + 1)
+        yield raw
+
+
+def _csv_rows(text: str, source: str) -> Iterator[tuple[list[str], int]]:
+    """Rows of a CSV text with the line each starts on; a row the csv module refuses is one line."""
+    rows = csv.reader(_bounded_lines(text, source))
+    while True:
+        line = rows.line_num + 1
+        try:
+            row = next(rows)
+        except StopIteration:
+            return
+        except csv.Error as err:
+            raise UserError(f"malformed CSV row ({err}); expected comma-separated numbers", source, line) from None
+        yield row, line
+
+
 def parse_csv(text: str, source: str = "<csv>") -> Iterator[Frame]:
     """Frames of a CSV text: ``t, lm0.x ... lm20.z`` [, ``handedness``] [, ``score``]."""
-    rows = csv.reader(text.splitlines())
     header: list[str] | None = None
     order = _Order(source)
-    for index, row in enumerate(rows):
-        line = index + 1
+    for row, line in _csv_rows(text, source):
         if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
             continue
         if header is None:
@@ -322,7 +360,7 @@ def _cell(text: str, column: str, source: str, line: int) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise UserError(f"column {column}: {text.strip()!r} is not a number", source, line) from None
+        raise UserError(f"column {column}: {_short(text.strip())} is not a number", source, line) from None
     if not math.isfinite(value):
         raise UserError(f"column {column}: {text.strip()} is not a finite number", source, line)
     return value

@@ -17,12 +17,14 @@ interval; ``latencies_s`` keeps them.
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from typing import Protocol
 
+from controller.formats.bounds import CLIP_S
 from controller.teleop.frames import Clip, Frame
 from controller.teleop.layout import Side
 from controller.teleop.pipeline import Pipeline
@@ -48,9 +50,17 @@ class FrameFeed(Protocol):
 
 
 class ReplayFeed:
-    """A clip's frames in real time: frame k arrives ``(t_k − t_0)/speed`` after ``start``."""
+    """A clip's frames in real time: frame k arrives ``(t_k − t_0)/speed`` after ``start``. A replay
+    longer than ``bounds.CLIP_S`` (a day; a clip whose last frame is at t = 1e308) is a ValueError:
+    it would never end (``load_clip`` refuses such a file with its line)."""
 
     def __init__(self, clip: Clip, speed: float = 1.0) -> None:
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"replay speed must be a finite number > 0, got {speed!r}")
+        span = float(clip.t[-1] - clip.t[0]) / speed if len(clip) else 0.0
+        if not (math.isfinite(span) and CLIP_S.contains(span)):
+            raise ValueError(f"{clip.source}: the replay would last {span:g} s; a clip lasts at most {CLIP_S.hi:g} s "
+                             f"(a day)")
         self.clip = clip
         self.speed = speed
         self._t0 = float(clip.t[0]) if len(clip) else 0.0
