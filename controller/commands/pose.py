@@ -18,6 +18,7 @@ from typing import Any
 
 from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
+from controller.formats.bounds import HOLD_S, JOINT_DEG
 
 EPILOG = """\
 examples:
@@ -37,8 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", help="serial port of the servo bus (default: the built-in emulator)")
     p.add_argument("--protocol", choices=("dynamixel", "feetech"), help="servo protocol (default: the hand's bus)")
     p.add_argument("--baud", type=int, help="baud rate (default: the hand's bus)")
-    p.add_argument("--hold", type=float, metavar="S", help="hold S seconds, then end as play does (default: until "
-                                                           "Ctrl-C)")
+    p.add_argument("--hold", type=float, metavar="S", help=f"hold S seconds (at most {HOLD_S.hi:g}: a day), then end "
+                                                           f"as play does (default: until Ctrl-C)")
     p.add_argument("--dry-run", action="store_true", help="no bus: print the posture and goals (with --hold: the "
                                                           "goal lines play --dry-run prints)")
     p.add_argument("--goals-json", metavar="FILE", help="write the joints and goals as JSON (- = standard output)")
@@ -61,6 +62,8 @@ def parse_posture(words: Sequence[str], channels: Sequence[str]) -> dict[str, fl
             raise UserError(f"posture: {name}={value!r}: expected a number of degrees") from None
         if not math.isfinite(deg):
             raise UserError(f"posture: {name}={value}: expected a finite number of degrees")
+        if not JOINT_DEG.contains(deg):
+            raise UserError(f"posture: {name}={value}: expected degrees within {JOINT_DEG.lo:g}..{JOINT_DEG.hi:g}")
         if name in out:
             raise UserError(f"posture: {name} is given twice")
         out[name] = deg
@@ -105,8 +108,9 @@ class ConstantSource:
 def run(args: argparse.Namespace) -> int:
     from controller.play.config import load_play_setup
 
-    if args.hold is not None and not (math.isfinite(args.hold) and args.hold >= 0):
-        raise UserError(f"--hold must be a number of seconds >= 0, got {args.hold:g}")
+    if args.hold is not None and not (math.isfinite(args.hold) and HOLD_S.contains(args.hold)):
+        raise UserError(f"--hold must be a number of seconds within {HOLD_S.lo:g}..{HOLD_S.hi:g} (a day), "
+                        f"got {args.hold:g}")
     setup = load_play_setup(args.hand, args.calibration)
     hand = setup.hand
     for problem in setup.warnings:

@@ -6,7 +6,9 @@ of ``<channel>.deg`` for the hand's channels (docs/hands.md: the default hand's 
 fitted as it is: its ``<channel>.u`` and ``servo<ID>.goal/present`` columns are recognised and ignored
 (the fit uses the angles). Lines starting with ``#`` and blank lines are skipped. Every problem — an
 unknown or repeated column, a row of the wrong length, a cell that is not a number, NaN or infinity, time
-going backwards, too few rows — is a ``UserError`` naming the CSV line.
+going backwards, too few rows, a row the csv module cannot read (a cell over its 128 KiB, a quote running
+on), a time beyond ±10^10 s or more than a day after the first row (``controller.formats.bounds``) —
+is a ``UserError`` naming the CSV line.
 
 Long recordings: the file is streamed in chunks of ``CHUNK_LINES`` lines (numpy's parser for plain
 numbers, row by row where a chunk has anything else, and to name a bad line), every row is checked,
@@ -28,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.errors import UserError
+from controller.formats.bounds import CLIP_S, TIME_S
 from controller.formats.safe_read import open_regular
 from controller.names import CHANNEL_INDEX, CHANNELS
 
@@ -80,7 +83,13 @@ def _column_channel(name: str, source: str, channels: tuple[str, ...] = CHANNELS
     candidates = ["t"] + [f"{c}.deg" for c in channels]
     close = difflib.get_close_matches(name, candidates, n=1)
     hint = f" (did you mean {close[0]}?)" if close else ""
-    raise UserError(f"unknown column {name!r}{hint}; expected {_expected(channels)}", source, 1)
+    raise UserError(f"unknown column {_short(name)}{hint}; expected {_expected(channels)}", source, 1)
+
+
+def _short(text: str) -> str:
+    """A cell for a message: its repr cut to 40 characters."""
+    shown = repr(text)
+    return shown if len(shown) <= 40 else shown[:37] + "..."
 
 
 def _cell(text: str, column: str, source: str, line: int) -> float:
@@ -91,7 +100,7 @@ def _cell(text: str, column: str, source: str, line: int) -> float:
     try:
         value = float(stripped)
     except ValueError:
-        raise UserError(f"column {column}: {stripped!r} is not a number", source, line) from None
+        raise UserError(f"column {column}: {_short(stripped)} is not a number", source, line) from None
     if math.isnan(value):
         raise UserError(f"column {column} is NaN; every sample needs a measured value (drop the row instead)",
                         source, line)
@@ -123,6 +132,20 @@ def parse_recording(text: str, source: str = "<recording>", channels: tuple[str,
     return _parse_lines(iter(lines), source, len(lines), tuple(channels))
 
 
+def _rows(lines: list[str] | Iterator[str], first_line: int, source: str) -> Iterator[tuple[int, list[str]]]:
+    """CSV rows of ``lines`` with the line each starts on; a row the csv module refuses is one line."""
+    reader = csv.reader(lines)
+    while True:
+        line = first_line + reader.line_num
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as err:
+            raise UserError(f"malformed CSV row ({err}); expected comma-separated numbers", source, line) from None
+        yield line, row
+
+
 def _skipped(row: list[str]) -> bool:
     return not row or all(not cell.strip() for cell in row) or row[0].lstrip().startswith("#")
 
@@ -134,7 +157,7 @@ def _parse_lines(lines: Iterator[str], source: str, line_count: int,
     header: list[str] | None = None
     for text in lines:
         number += 1
-        row = next(csv.reader([text]), [])
+        row = next((r for _, r in _rows([text], number, source)), [])
         if not _skipped(row):
             header = row
             break
@@ -186,6 +209,7 @@ class _Kept:
         self.lines = np.empty(capacity, dtype=np.int64)
         self.n = 0
         self.rows = 0                   # data rows seen
+        self.first_t: float | None = None
         self.last_t: float | None = None
         self.last_line = 0
         self._last: tuple[float, np.ndarray, int] | None = None   # the last row, if not kept
@@ -204,6 +228,8 @@ class _Kept:
         self.lines[self.n:self.n + m] = lines[take]
         self.n += m
         self.rows += t.shape[0]
+        if self.first_t is None:
+            self.first_t = float(t[0])
         self.last_t = float(t[-1])
         self.last_line = int(lines[-1])
         kept_last = m > 0 and take[-1] == t.shape[0] - 1
@@ -235,10 +261,12 @@ class _Columns:
             values = table[:, 1:]
             previous = kept.last_t
             ordered = bool(np.all(np.diff(t) > 0)) and (previous is None or t[0] > previous)
-            if ordered and np.isfinite(table).all() and not (np.abs(values) > MAX_ABS_DEG).any():
+            first = kept.first_t if kept.first_t is not None else (float(t[0]) if t.shape[0] else 0.0)
+            timely = not (np.abs(t) > TIME_S.hi).any() and not (t - first > CLIP_S.hi).any()
+            if ordered and timely and np.isfinite(table).all() and not (np.abs(values) > MAX_ABS_DEG).any():
                 kept.add(t, values, np.arange(first_line, first_line + len(chunk)))
                 return
-        t, values, lines = self._slow(chunk, first_line, kept.last_t, kept.last_line)
+        t, values, lines = self._slow(chunk, first_line, kept.last_t, kept.last_line, kept.first_t)
         if t.shape[0]:
             kept.add(t, values, lines)
 
@@ -254,20 +282,26 @@ class _Columns:
         return table[:, self.used]
 
     def _slow(self, chunk: list[str], first_line: int, last_t: float | None,
-              last_line: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              last_line: int, first_t: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         source = self.source
         ts: list[float] = []
         rows: list[list[float]] = []
         lines: list[int] = []
         previous, previous_line = last_t, last_line
-        for offset, row in enumerate(csv.reader(chunk)):
-            line = first_line + offset
+        for line, row in _rows(chunk, first_line, source):
             if _skipped(row):
                 continue
             if len(row) != len(self.names):
                 raise UserError(f"row has {len(row)} cells but the header has {len(self.names)} columns",
                                 source, line)
             tk = _cell(row[self.t_col], "t", source, line)
+            if not TIME_S.contains(tk):
+                raise UserError(f"time {tk:g} s is out of range (expected {TIME_S.expected()})", source, line)
+            if first_t is None:
+                first_t = tk
+            elif tk - first_t > CLIP_S.hi:
+                raise UserError(f"time {tk:g} s is {tk - first_t:.4g} s after the first row's {first_t:g} s; a "
+                                f"recording lasts at most {CLIP_S.hi:g} s (a day): split it", source, line)
             if previous is not None and tk <= previous:
                 how = "repeats" if tk == previous else "goes back from"
                 raise UserError(f"time {tk:g} s {how} the previous row's {previous:g} s (line {previous_line}); "

@@ -16,6 +16,12 @@ Format (YAML)::
 ``ratio_rad_per_deg`` and ``min_rad`` (optional) are a linear (1:1, ORCA-style) servo's motor radians
 per joint degree and its lower limit in motor radians, kept exactly as measured; without them the
 ratio is (max − min) over the joint's range and the limit is min_ticks.
+
+Limits are bounded (``controller.formats.bounds``, docs/play.md "Bounds") so that a bad file cannot
+turn the clamp to them into no clamp at all: every tick within ±1,048,575 (the widest Goal Position
+of any servo handctl drives, a Dynamixel X in extended position mode), a ratio within 0..1 rad per
+degree, and — once the servo's ticks per turn are known (``travel_problem``, checked when the
+mapping is built) — min_ticks..max_ticks at most 16 turns apart.
 """
 from __future__ import annotations
 
@@ -27,11 +33,12 @@ from pathlib import Path
 
 from controller.errors import UserError
 from controller.formats import safe_write, yamlio
+from controller.formats.bounds import RATIO_RAD_PER_DEG, SERVO_TICKS, TRAVEL_TURNS
 from controller.formats.fields import Fields
 from controller.formats.safe_write import Overwrite
 
 FORMAT_VERSION = 1
-TICK_BOUND = 1 << 20  # a position register is at most 32 bits; anything near this is a typo
+TICK_BOUND = int(SERVO_TICKS.hi)    # the widest Goal Position of any servo handctl drives
 _TOP_FIELDS = ("format", "method", "hand", "servos")
 _SERVO_FIELDS = ("zero_ticks", "min_ticks", "max_ticks")
 _OPTIONAL_FIELDS = ("ratio_rad_per_deg", "min_rad")
@@ -52,6 +59,17 @@ class ServoCalibration:
         if not self.min_ticks <= self.zero_ticks <= self.max_ticks:
             return f"zero_ticks ({self.zero_ticks}) must lie within min_ticks..max_ticks ({self.min_ticks}..{self.max_ticks})"
         return None
+
+
+def travel_problem(cal: ServoCalibration, ticks_per_rev: float) -> str | None:
+    """Why ``cal``'s limits cannot bound a servo of ``ticks_per_rev`` ticks a turn (more than
+    ``bounds.TRAVEL_TURNS`` apart: no tendon or joint needs that, and a clamp that wide clamps
+    nothing), or None."""
+    turns = (cal.max_ticks - cal.min_ticks) / ticks_per_rev
+    if TRAVEL_TURNS.contains(turns):
+        return None
+    return (f"min_ticks..max_ticks ({cal.min_ticks}..{cal.max_ticks}) are {turns:.3g} turns apart; expected at "
+            f"most {TRAVEL_TURNS.hi:g} turns ({TRAVEL_TURNS.hi * ticks_per_rev:g} ticks) between a servo's limits")
 
 
 @dataclass
@@ -110,7 +128,7 @@ def parse_calibration(data: object, source: str, expected_ids: Sequence[int] | N
         entry = servos_f.mapping(key, what=f"calibration of servo {key}")
         entry.reject_unknown(_SERVO_FIELDS + _OPTIONAL_FIELDS)
         values = {name: entry.integer(name, lo=-TICK_BOUND, hi=TICK_BOUND) for name in _SERVO_FIELDS}
-        ratio = entry.number("ratio_rad_per_deg", default=None, lo=0.0, lo_open=True)
+        ratio = entry.number("ratio_rad_per_deg", default=None, lo=0.0, lo_open=True, hi=RATIO_RAD_PER_DEG.hi)
         min_rad = entry.number("min_rad", default=None, lo=-1e4, hi=1e4)
         cal = ServoCalibration(**values, ratio_rad_per_deg=ratio, min_rad=min_rad)
         problem = cal.check()

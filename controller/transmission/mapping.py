@@ -31,12 +31,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from controller.errors import UserError
+from controller.formats.bounds import TRAVEL_TURNS
 from controller.formats.fields import Fields
 from controller.names import CHANNEL_INDEX, CHANNELS
-from controller.transmission.calibration_file import Calibration, ServoCalibration
+from controller.transmission.calibration_file import Calibration, ServoCalibration, travel_problem
 
 DEG = math.pi / 180.0
 DEFAULT_TICKS_PER_REV = 4096  # X-series and STS3215 (docs/design.md §5, §6)
+MAX_TICKS_PER_REV = 1 << 20   # the finest encoder of any Dynamixel (P series) has fewer
 MAX_ARM_MM = 1000.0  # pulley radii and moment arms: a metre is a typo, and far beyond overflows
 _SERVO_FIELDS = frozenset({"id", "channel", "routing", "model", "pulley_radius_mm", "direction", "ticks_per_rev",
                            "transmission", "inverted", "rounding", "joints", "spool_radius_mm", "travel_deg"})
@@ -175,9 +177,9 @@ class _Pick:
         where = self._source(key, fallback is None)
         return where.number(key, lo=lo, hi=hi, lo_open=lo_open) if where is not None else float(fallback or 0.0)
 
-    def integer(self, key: str, fallback: int | None = None, lo: int | None = None) -> int:
+    def integer(self, key: str, fallback: int | None = None, lo: int | None = None, hi: int | None = None) -> int:
         where = self._source(key, fallback is None)
-        return where.integer(key, lo=lo) if where is not None else int(fallback or 0)
+        return where.integer(key, lo=lo, hi=hi) if where is not None else int(fallback or 0)
 
 
 def _tendon_spec(item: Fields, servo_id: int, channel: str, model: str, rounding: Rounding,
@@ -187,7 +189,7 @@ def _tendon_spec(item: Fields, servo_id: int, channel: str, model: str, rounding
     direction = pick.integer("direction", fallback=1)
     if direction not in (1, -1):
         raise item.error(f"direction must be 1 or -1, got {direction}", "direction" if item.has("direction") else None)
-    tpr = pick.integer("ticks_per_rev", fallback=DEFAULT_TICKS_PER_REV, lo=2)
+    tpr = pick.integer("ticks_per_rev", fallback=DEFAULT_TICKS_PER_REV, lo=2, hi=MAX_TICKS_PER_REV)
     routing = _parse_routing(item, servo_id, channel, cindex)
     return ServoSpec(servo_id, channel, model, routing, radius, direction, tpr, Transmission.TENDON,
                      False, rounding)
@@ -238,11 +240,11 @@ def _linear_spec(item: Fields, servo_id: int, channel: str, model: str, kind: Tr
                  pick: _Pick) -> ServoSpec:
     """A linear (1:1) or coupled servo entry."""
     inverted = item.boolean("inverted", default=False)
-    travel = item.number("travel_deg", default=None, lo=0.0, lo_open=True, hi=36000.0)
+    travel = item.number("travel_deg", default=None, lo=0.0, lo_open=True, hi=TRAVEL_TURNS.hi * 360.0)
     if travel is not None and kind is not Transmission.LINEAR:
         raise item.error(f"servo {servo_id}: travel_deg is a linear servo's (its motor travel between the "
                          f"joint's hard stops)", "travel_deg")
-    tpr = pick.integer("ticks_per_rev", fallback=DEFAULT_TICKS_PER_REV, lo=2)
+    tpr = pick.integer("ticks_per_rev", fallback=DEFAULT_TICKS_PER_REV, lo=2, hi=MAX_TICKS_PER_REV)
     spool = pick.number("spool_radius_mm", fallback=NOMINAL_SPOOL_MM, lo=0.0, lo_open=True, hi=MAX_ARM_MM)
     if item.has("routing"):
         raise item.error(f"servo {servo_id} is {kind.value}: it has no routing (that is a tendon servo's); "
@@ -414,6 +416,10 @@ class TendonMapping:
         if missing:
             raise UserError(f"calibration has no entry for servo(s) {', '.join(map(str, missing))}; "
                             f"run `handctl calibrate` or add them", calibration.source)
+        for s in specs:       # limits a bad file made too wide to bound anything
+            problem = travel_problem(calibration.servos[s.id], s.ticks_per_rev)
+            if problem:
+                raise UserError(f"servo {s.id}: {problem}", calibration.source, calibration.lines.get(s.id))
         self.specs = tuple(specs)
         self.channels = tuple(channels)
         index = CHANNEL_INDEX if self.channels == CHANNELS else {c: i for i, c in enumerate(self.channels)}

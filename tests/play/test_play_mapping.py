@@ -37,7 +37,9 @@ def random_specs_strategy():
         raw = yamlio.loads("\n".join(lines) + "\n", "random.yaml")
         specs = parse_servos(raw, "random.yaml")
         zero = draw(st.integers(-2000, 4000))
-        cal = Calibration({s.id: ServoCalibration(zero, zero - 100000, zero + 100000) for s in specs})
+        # limits beyond any goal here (3 arms of 20 mm/rad at 120° on a 4 mm pulley: under 21,000 ticks)
+        # and within the 16 turns a mapping takes (controller/formats/bounds.py)
+        cal = Calibration({s.id: ServoCalibration(zero, zero - 30000, zero + 30000) for s in specs})
         return specs, cal
 
     return build()
