@@ -122,16 +122,17 @@ def _guard_viser() -> None:
     """Make viser's server (``viser.infra._infra``, viser 1.1) open its websocket server through
     ``_guarded_serve``, which checks every request first; done once. If viser is not built that way
     the view is refused: it is never served unchecked."""
-    infra = importlib.import_module("viser.infra._infra")
-    current = getattr(infra, "websockets", None)
+    infra: Any = importlib.import_module("viser.infra._infra")
+    current: Any = getattr(infra, "websockets", None)
     if isinstance(current, _Delegate):
         return
-    serve = getattr(getattr(getattr(current, "asyncio", None), "server", None), "serve", None)
+    package = getattr(current, "asyncio", None)
+    module = getattr(package, "server", None)
+    serve = getattr(module, "serve", None)
     if serve is None:
         raise UserError("the 3D view cannot check its requests' Host and Origin with this viser (expected viser "
                         "1.1); refusing to serve it")
-    server = _Delegate(current.asyncio.server, serve=_guarded(serve))
-    infra.websockets = _Delegate(current, asyncio=_Delegate(current.asyncio, server=server))
+    infra.websockets = _Delegate(current, asyncio=_Delegate(package, server=_Delegate(module, serve=_guarded(serve))))
 
 
 def _guarded(serve: Callable[..., Any]) -> Callable[..., Any]:

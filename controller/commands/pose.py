@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from controller.commands._flags import bounded
 from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
 from controller.formats.bounds import HOLD_S, JOINT_DEG
@@ -108,9 +109,7 @@ class ConstantSource:
 def run(args: argparse.Namespace) -> int:
     from controller.play.config import load_play_setup
 
-    if args.hold is not None and not (math.isfinite(args.hold) and HOLD_S.contains(args.hold)):
-        raise UserError(f"--hold must be a number of seconds within {HOLD_S.lo:g}..{HOLD_S.hi:g} (a day), "
-                        f"got {args.hold:g}")
+    bounded(args.hold, HOLD_S, "--hold", " s (a day)")
     setup = load_play_setup(args.hand, args.calibration)
     hand = setup.hand
     for problem in setup.warnings:

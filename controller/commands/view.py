@@ -15,8 +15,7 @@ import sys
 import threading
 import time
 
-from controller.commands._flags import add_ignore_missing
-from controller.errors import UserError
+from controller.commands._flags import add_ignore_missing, bounded
 from controller.formats.bounds import FPS, RUN_S, SPEED
 
 
@@ -54,13 +53,9 @@ def run(args: argparse.Namespace) -> int:
     from controller.motion.render import render
     from firmware_sim.mjcf import Side
 
-    if not SPEED.contains(args.speed):
-        raise UserError(f"--speed must be within {SPEED.lo:g}..{SPEED.hi:g}, got {args.speed:g}")
-    if not FPS.contains(args.fps):
-        raise UserError(f"--fps must be within {FPS.lo:g}..{FPS.hi:g}, got {args.fps:g}")
-    if args.for_s is not None and not RUN_S.contains(args.for_s):
-        raise UserError(f"--for must be a number of seconds within 0 < --for <= {RUN_S.hi:g} (a day), "
-                        f"got {args.for_s:g}")
+    bounded(args.speed, SPEED, "--speed")
+    bounded(args.fps, FPS, "--fps")
+    bounded(args.for_s, RUN_S, "--for", " s (a day)")
     check_port(args.port, "--port")
     access = view_access(args.allow_host)
     objects = parse_objects(args.object)

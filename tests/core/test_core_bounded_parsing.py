@@ -197,7 +197,7 @@ def test_a_huge_log_is_refused_by_size(tmp_path, capsys) -> None:
 # -- issue 26: bounded numbers everywhere --------------------------------------------------------------
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize(("argv", "words"), [
-    (["--hold", "1e308"], "--hold must be a number of seconds within 0..86400"),   # ran for ever (virtual time)
+    (["--hold", "1e308"], "--hold must be within 0 <= --hold <= 86400 s"),   # ran for ever (virtual time)
     (["--hold", "86401"], "--hold"),
     (["--hold", "-1"], "--hold"),
     (["--hold", "nan"], "--hold"),
