@@ -180,3 +180,13 @@ def test_view_refuses_bad_flags_in_one_line(capsys, flags, words) -> None:
     assert main(["view", str(ROOT / "gestures" / "one.yaml"), *flags]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err, err
+
+
+def test_a_viser_the_check_cannot_hook_is_refused_not_served_unchecked(monkeypatch) -> None:
+    import viser.infra._infra as infra
+
+    from controller.commands._viewer import _import_viser
+
+    monkeypatch.setattr(infra, "websockets", object())      # a viser built some other way
+    with pytest.raises(UserError, match="refusing to serve it"):
+        _import_viser()
