@@ -1,8 +1,8 @@
 """The package layers: a lower layer never imports a higher one, and firmware_sim never imports controller.
 
-Ranks follow one tick (see controller/*/__init__.py): formats -> model -> motion -> fit (and teleop) ->
-transmission -> play -> calibration | rehab | live -> commands -> cli. ``bus`` stands apart: it may use
-formats and errors, and only play and above may use it.
+Ranks follow one tick (see controller/*/__init__.py): formats -> config -> model -> motion -> fit (and
+teleop) -> transmission -> play -> calibration | rehab | live -> commands -> cli. ``bus`` stands apart: it
+may use config, formats and errors, and only play and above may use it.
 """
 from __future__ import annotations
 
@@ -17,20 +17,21 @@ ROOT = Path(__file__).resolve().parents[1]
 BASE = {"errors", "names", "extras", "__init__", "__version__"}
 RANK = {
     "formats": 1,
-    "model": 2,
-    "motion": 3,
-    "fit": 4,
-    "teleop": 4,
-    "transmission": 4,
-    "bus": 4,
-    "play": 5,
-    "calibration": 6,
-    "rehab": 6,
-    "live": 6,
-    "hands": 6,
-    "commands": 7,
-    "cli": 8,
-    "__main__": 9,
+    "config": 2,
+    "model": 3,
+    "motion": 4,
+    "fit": 5,
+    "teleop": 5,
+    "transmission": 5,
+    "bus": 5,
+    "play": 6,
+    "calibration": 7,
+    "rehab": 7,
+    "live": 7,
+    "hands": 7,
+    "commands": 8,
+    "cli": 9,
+    "__main__": 10,
 }
 # Pairs of the same rank that may still not import each other.
 APART = {("transmission", "fit"), ("fit", "transmission"), ("bus", "fit"), ("bus", "transmission"),

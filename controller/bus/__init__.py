@@ -1,14 +1,15 @@
 """Servo bus drivers: one small interface (base.Bus) and one implementation per vendor SDK.
 
 ``open_bus`` picks the driver, takes servo ids, models, protocol and baud from a hand config when
-one is given, opens the port and returns a ready bus (use it as a context manager to close it).
-Stands apart from the hand model: may import only formats, errors and names; play and above use it.
+one is given (its ``bus`` section and its servos' wiring), opens the port and returns a ready bus
+(use it as a context manager to close it).
+Stands apart from the hand model: may import only config, formats, errors and names; play and above use it.
 """
 from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 from controller.bus.base import (
     ALL_STATE_FIELDS,
@@ -28,55 +29,34 @@ from controller.bus.base import (
     live_buses,
 )
 from controller.bus.tables import OperatingMode, Reg
+from controller.config.bus import PROTOCOLS
+from controller.config.handconfig import HandConfig, load_hand_config
 from controller.errors import UserError
-from controller.formats.fields import Fields
-
-PROTOCOLS: tuple[str, ...] = ("dynamixel", "feetech")
 
 __all__ = [
     "ALL_STATE_FIELDS", "PROTOCOLS", "Bus", "BusError", "BusStats", "CorruptReply", "GoalLimitError", "OperatingMode",
     "PortVanished", "Reg", "ReplyTimeout", "ServoAlarm", "ServoInfo", "ServoMissing", "ServoState", "StateField",
-    "Unsupported", "best_baud", "hand_bus_settings", "live_buses", "open_bus",
+    "Unsupported", "best_baud", "live_buses", "open_bus",
 ]
 
 
-def hand_bus_settings(hand: Any) -> dict[str, Any]:
-    """protocol, baud, ids and per-id models from a hand config (a HandModel, its raw mapping or a path)."""
-    from controller.formats.yamlio import load_file
+class HasHandConfig(Protocol):
+    """Anything that carries a hand config (a ``HandModel``)."""
 
+    @property
+    def config(self) -> HandConfig: ...
+
+
+HandArg = HandConfig | HasHandConfig | str | os.PathLike[str]
+
+
+def hand_config(hand: HandArg) -> HandConfig:
+    """The hand config itself, of a hand model, or read from a path."""
+    if isinstance(hand, HandConfig):
+        return hand
     if isinstance(hand, (str, os.PathLike)):
-        raw, source = load_file(hand), os.fspath(hand)
-    else:
-        raw = getattr(hand, "raw", hand)
-        source = str(getattr(hand, "source", "<hand config>"))
-    top = Fields(raw, source, "hand config")
-    out: dict[str, Any] = {}
-    if top.has("bus"):
-        bus = top.mapping("bus")
-        if bus.has("protocol"):
-            out["protocol"] = bus.string("protocol", choices=PROTOCOLS)
-        if bus.has("baud"):
-            out["baud"] = bus.integer("baud", lo=1)
-    servos = top.mapping("servos")
-    default_model = None
-    if servos.has("defaults"):
-        default_model = servos.mapping("defaults").string("model", None)
-    ids: list[int] = []
-    models: dict[int, str] = {}
-    entries = servos.sequence("list")
-    for i, entry in enumerate(entries):
-        f = Fields(entry, source, f"servo entry {i + 1}")
-        sid = f.integer("id", lo=0, hi=253)
-        if sid in models or sid in ids:
-            raise f.error(f"servo id {sid} is listed twice", "id")
-        ids.append(sid)
-        model = f.string("model", default_model)
-        if model is None:
-            raise f.error("servo has no model (set servos.defaults.model or model: here)")
-        models[sid] = model
-    out["ids"] = ids
-    out["models"] = models
-    return out
+        return load_hand_config(hand)
+    return hand.config
 
 
 def best_baud(protocol: str, models: Mapping[int, str] | str | None, ids: Sequence[int]) -> int:
@@ -101,7 +81,7 @@ def open_bus(
     port: str | None = None,
     baud: int | str | None = None,
     ids: Sequence[int] | None = None,
-    hand: Any = None,
+    hand: HandArg | None = None,
     *,
     models: Mapping[int, str] | str | None = None,
     fast_read: bool | None = None,
@@ -112,25 +92,29 @@ def open_bus(
 ) -> Bus:
     """Open a servo bus and return it ready to use.
 
-    ``hand`` (a HandModel, its raw mapping or a path) supplies protocol, baud, ids and models where
-    the arguments leave them None. ``models`` (one name or ``{id: name}``) is checked against what the
-    servos report. ``configure`` sets Return Delay Time 0 (and full status replies) where needed.
+    ``hand`` (a ``HandConfig``, a ``HandModel`` or a path) supplies protocol and baud (its ``bus``
+    section) and the ids and models (its servos' wiring) where the arguments leave them None.
+    ``models`` (one name or ``{id: name}``) is checked against what the servos report. ``configure``
+    sets Return Delay Time 0 (and full status replies) where needed.
     ``baud="max"``: the highest rate every model and the SDK support; servos found at another rate
     (``auto_baud=True`` searches for them) are switched to it, one servo first, verified.
     ``fast_read`` (Dynamixel): None probes Fast Sync Read once and uses it if every servo answers.
     Raises UserError for bad arguments or a port that cannot be opened, BusError for a servo that
     does not answer.
     """
-    settings = hand_bus_settings(hand) if hand is not None else {}
-    protocol = protocol or settings.get("protocol")
+    config = hand_config(hand) if hand is not None else None
+    section = config.bus if config is not None else None
+    wiring = config.wiring if config is not None else None
+    protocol = protocol or (section.protocol if section is not None else None)
     if protocol not in PROTOCOLS:
         raise UserError(f"unknown protocol {protocol!r}; expected one of: {', '.join(PROTOCOLS)}")
     if port is None:
         raise UserError("no port given")
-    baud = baud if baud is not None else settings.get("baud", 1_000_000)
-    ids = list(ids) if ids is not None else list(settings.get("ids", ()))
-    if models is None and settings.get("models"):
-        models = {i: m for i, m in settings["models"].items() if i in ids}
+    if baud is None:
+        baud = section.baud if section is not None else 1_000_000
+    ids = list(ids) if ids is not None else list(wiring.ids if wiring is not None else ())
+    if models is None and wiring is not None:
+        models = {i: m for i, m in wiring.models.items() if i in ids}
     if baud == "max":
         baud = best_baud(protocol, models, ids)
         options.setdefault("auto_baud", True)

@@ -26,12 +26,10 @@ from dataclasses import dataclass
 from controller.bus.base import BusError, PortVanished
 from controller.bus.serialbus import SdkBus
 from controller.calibration.procedure import BusSession, CalEvent, ServoOutcome
-from controller.errors import UserError
-from controller.formats.fields import Fields
-from controller.formats.yamlio import line_of
+from controller.config.calibration import CalibrationGroup
+from controller.config.servos import ServoSpec
 from controller.play.ending import critical
 from controller.transmission.calibration_file import linear_entry
-from controller.transmission.mapping import ServoSpec, Transmission
 
 
 class Drive(enum.Enum):
@@ -55,31 +53,18 @@ class LinearOptions:
     read_attempts: int = 3           # tries of a state read before its bus error counts
 
 
-def calibration_groups(raw: object, source: str, specs: Sequence[ServoSpec], ids: Sequence[int]) -> list[list[ServoSpec]]:
-    """The hand config's ``calibration_sequence`` (groups of channels) as groups of the selected
-    servos; servos it does not name follow, one group each, in the config's order."""
+def calibration_groups(sequence: Sequence[CalibrationGroup], specs: Sequence[ServoSpec],
+                       ids: Sequence[int]) -> list[list[ServoSpec]]:
+    """The hand config's ``calibration_sequence`` (groups of channels, checked by the config) as groups
+    of the selected servos; servos it does not name follow, one group each, in the config's order."""
     by_channel = {s.channel: s for s in specs}
     wanted = set(ids)
-    top = Fields(raw, source, "hand config")
     groups: list[list[ServoSpec]] = []
     named: set[int] = set()
-    steps: list[object] = top.sequence("calibration_sequence", default=[]) or []
-    for index, group in enumerate(steps):
-        line = line_of(steps, index) or top.line("calibration_sequence")
-        if not isinstance(group, list) or not group:
-            raise UserError("calibration_sequence: each entry must be a list of channels, like "
-                            "[index.abd, middle.abd]", source, line)
-        members = []
-        for channel in group:
-            spec = by_channel.get(str(channel))
-            if spec is None or spec.transmission is not Transmission.LINEAR:
-                raise UserError(f"calibration_sequence: {channel!r} is not the channel of a linear servo of this "
-                                f"hand", source, line)
-            if spec.id in named:
-                raise UserError(f"calibration_sequence: {channel} is in two groups", source, line)
-            named.add(spec.id)
-            if spec.id in wanted:
-                members.append(spec)
+    for group in sequence:
+        members = [by_channel[c] for c in group.channels]
+        named.update(s.id for s in members)
+        members = [s for s in members if s.id in wanted]
         if members:
             groups.append(members)
     groups += [[s] for s in specs if s.id in wanted and s.id not in named]

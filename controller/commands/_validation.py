@@ -91,13 +91,13 @@ def validate_path(path: str, hand_path: str | None = None, hand_cache: dict[str,
 def _validate_hand(path: str, data: Any, report: Report) -> None:
     """A hand config: its model sections, and for a playable hand (``servos:``) the servo routing,
     bus and safety sections and the calibration file it names, as ``handctl play`` will load them."""
-    from controller.model.hand import load_hand
+    from controller.model.hand import parse_hand
 
-    load_hand(path)
-    if isinstance(data, dict) and "servos" in data:
+    hand = parse_hand(data, path)
+    if hand.config.has_servos:
         from controller.play.config import load_play_setup
 
-        report.warnings.extend(load_play_setup(path).warnings)
+        report.warnings.extend(load_play_setup(hand).warnings)
 
 
 def _hand(hand_path: str | None, cache: dict[str, Any] | None) -> Any:

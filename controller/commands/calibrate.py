@@ -316,5 +316,5 @@ def _linear_selection(setup: Any, ids: list[int], manual: bool) -> list[list[Any
         return None
     if manual:
         raise UserError("--manual is for tendon servos; 1:1 servos are calibrated on their hard stops")
-    return calibration_groups(setup.hand.raw, setup.hand.source, setup.mapping.specs, ids)
+    return calibration_groups(setup.hand.config.calibration_sequence, setup.mapping.specs, ids)
 

@@ -28,14 +28,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from controller.bus import hand_bus_settings
+    from controller.config.bus import BusSection
+    from controller.config.handconfig import load_hand_config
 
-    settings = hand_bus_settings(args.hand) if args.hand else {}
-    protocol = args.protocol or settings.get("protocol", "dynamixel")
-    bauds = parse_bauds(args.baud or str(settings.get("baud", 1_000_000)), protocol)
+    config = load_hand_config(args.hand) if args.hand else None
+    section = config.bus if config is not None else BusSection()
+    hand_ids = list(config.wiring.ids) if config is not None else []
+    protocol = args.protocol or section.protocol
+    bauds = parse_bauds(args.baud or str(section.baud), protocol)
     if len(bauds) != 1:
         raise UserError("--baud: torque needs one baud rate (use handctl scan --baud all to find it)")
-    ids = parse_ids(args.ids, protocol=protocol) if args.ids else list(settings.get("ids", []))
+    ids = parse_ids(args.ids, protocol=protocol) if args.ids else hand_ids
 
     bus: SdkBus
     if protocol == "dynamixel":

@@ -63,7 +63,7 @@ def mirror_file(path: str | Path, out: str | Path, force: bool = False) -> list[
     src = Path(path)
     hand = load_hand(src)                       # a bad config fails here, with its own FILE:LINE
     out = Path(out)
-    data = mirror_data(hand.raw)
+    data = mirror_data(hand.config.document)     # the file's data as written, not its parsed sections
     lines = []
     cal_name = out.stem + ".calibration.yaml"
     has_cal = "calibration" in data or src.with_name(src.stem + ".calibration.yaml").exists()
@@ -81,7 +81,7 @@ def mirror_file(path: str | Path, out: str | Path, force: bool = False) -> list[
     lines.append(f"wrote {out} (side {data['side']})")
     if has_cal and "servos" in data:
         try:
-            setup = load_play_setup(src)
+            setup = load_play_setup(hand)
         except UserError:
             return [*lines, f"{src} has no usable calibration; calibrate {out.name} before playing it"]
         if setup.calibration.method == "nominal":

@@ -1,3 +1,3 @@
 """The hand model: geometry, the chord kinematics (eq. 3), piecewise tables, constraints, poses.
 
-May import formats (and errors, names); never motion, fit, transmission, play or above."""
+May import config and formats (and errors, names); never motion, fit, transmission, play or above."""

@@ -49,11 +49,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.config.couplings import MODES
 from controller.errors import UserError
 from controller.model.pwlinear import PiecewiseLinear
 from controller.names import CHANNELS
 
-MODES: tuple[str, ...] = ("block", "drag")
 MAX_CYCLE_GAIN = 0.9       # product of the steepest slopes around any dependency cycle (< 1 needed)
 ACTIVE_TOL = 1e-9          # degrees: a joint this close to a bound it was pushed onto counts as on it
 _CONVERGED = 1e-13         # degrees: the sweep cap is sized to reach this from the worst start

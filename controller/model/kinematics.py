@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MIN_RANGE_DEG = 0.01   # smallest non-zero range: below it the linear maps underflow (a typo, not a hand)
+from controller.config.fingers import MIN_RANGE_DEG
+
 RAD2DEG = 180.0 / math.pi
 DEG2RAD = math.pi / 180.0
 

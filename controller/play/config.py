@@ -1,9 +1,9 @@
 """Everything a run on a hand needs from its config files, loaded and checked once.
 
-``load_play_setup(hand_path, calibration_path)`` reads the hand config (the model part's
-``load_hand``), its ``servos:``, ``bus:`` and ``safety:`` sections and the calibration file it
-names (or the one given), and builds the tendon mapping. `play`, `calibrate` and the rehab runner
-all start here, so they agree on what a hand is.
+``load_play_setup(hand_path, calibration_path)`` loads the hand (the model part's ``load_hand``, or
+takes one already loaded), takes its config's ``servos``, ``bus`` and ``safety`` sections, reads the
+calibration file the config names (or the one given), and builds the tendon mapping. `play`,
+`calibrate` and the rehab runner all start here, so they agree on what a hand is.
 """
 from __future__ import annotations
 
@@ -15,10 +15,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
-from controller.play.safety import SafetyConfig, SafetyPolicy
-from controller.play.target import BusSection
-from controller.transmission.calibration_file import Calibration, calibration_path, load_calibration
-from controller.transmission.mapping import ServoSpec, TendonMapping, parse_servos
+from controller.config.bus import BusSection
+from controller.config.safety import SafetyConfig
+from controller.config.servos import ServoSpec
+from controller.play.safety import SafetyPolicy
+from controller.transmission.calibration_file import Calibration, load_calibration
+from controller.transmission.mapping import TendonMapping
 
 if TYPE_CHECKING:
     from controller.model.hand import HandModel
@@ -27,7 +29,7 @@ if TYPE_CHECKING:
 @dataclass
 class PlaySetup:
     hand: HandModel
-    specs: list[ServoSpec]
+    specs: tuple[ServoSpec, ...]
     calibration: Calibration
     mapping: TendonMapping
     safety: SafetyConfig
@@ -91,13 +93,15 @@ def clean_stale_temps(path: str | os.PathLike[str], now: float | None = None) ->
     return removed
 
 
-def load_play_setup(hand_path: str | os.PathLike[str] | None = None,
+def load_play_setup(hand_path: str | os.PathLike[str] | HandModel | None = None,
                     calibration_file: str | os.PathLike[str] | None = None) -> PlaySetup:
-    from controller.model.hand import load_hand
+    """The setup of a hand config (a path, None: the default hand; or a hand already loaded)."""
+    from controller.model.hand import HandModel, load_hand
 
-    hand = load_hand(hand_path)
-    specs = parse_servos(hand.raw, hand.source, hand)
-    cal_path = Path(calibration_file) if calibration_file is not None else calibration_path(hand.raw, hand.source)
+    hand = hand_path if isinstance(hand_path, HandModel) else load_hand(hand_path)
+    config = hand.config
+    specs = config.servos
+    cal_path = Path(calibration_file) if calibration_file is not None else config.calibration_file
     calibration = load_calibration(cal_path, [s.id for s in specs])
     mapping = TendonMapping(specs, calibration, hand.channels)
     warnings = [f"{cal_path}: {p}" for p in mapping.range_problems(list(hand.theta_min_deg), list(hand.theta_max_deg))]
@@ -106,5 +110,4 @@ def load_play_setup(hand_path: str | os.PathLike[str] | None = None,
         warnings.append(f"{cal_path}: nominal calibration (not measured on this hand): goals follow the "
                         f"config's nominal limits and ratios; run `handctl calibrate` before trusting positions")
     notes = [f"removed {t}, left by an interrupted write of {cal_path}" for t in clean_stale_temps(cal_path)]
-    return PlaySetup(hand, specs, calibration, mapping, SafetyConfig.from_hand(hand.raw, hand.source, hand.channels),
-                     BusSection.from_hand(hand.raw, hand.source), cal_path, warnings, notes)
+    return PlaySetup(hand, specs, calibration, mapping, config.safety, config.bus, cal_path, warnings, notes)

@@ -26,6 +26,7 @@ from contextlib import suppress
 from typing import Any, Protocol
 
 from controller.bus.base import Bus, BusError, PortVanished, PreparedGoals, ServoState, Unsupported
+from controller.config.safety import SafetyConfig
 from controller.errors import BusFault
 from controller.play.ahead import PrepareAhead, Prepared, SampleResult
 from controller.play.clock import Clock, RealClock, VirtualClock
@@ -36,7 +37,7 @@ from controller.play.phase import Phase
 from controller.play.realtime import StopSignals, enter_realtime, leave_realtime
 from controller.play.recorder import Recorder
 from controller.play.run_state import FeedbackPipe, RunCounters, RunState, TickTimes
-from controller.play.safety import Reboot, SafetyConfig, SafetyPolicy, Stop, StopMode
+from controller.play.safety import Reboot, SafetyPolicy, Stop, StopMode
 from controller.play.schedule import Scheduler
 from controller.play.slew import Ramp, SlewLimiter
 from controller.play.source import Feedback, MotionSource, Source, checked_target

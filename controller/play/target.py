@@ -12,46 +12,15 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TextIO
 
 from controller.bus.base import Bus, BusError, ServoInfo, ServoState
 from controller.errors import BusFault, UserError
-from controller.formats.fields import Fields
 from controller.play.clock import Clock
 from controller.transmission.mapping import TendonMapping
 
 if TYPE_CHECKING:
     from controller.model.hand import HandModel
-
-PROTOCOLS = ("dynamixel", "feetech")
-_BUS_FIELDS = ("protocol", "baud", "rate_hz", "feedback_every", "write_eeprom")
-
-
-@dataclass(frozen=True)
-class BusSection:
-    """The hand config's ``bus:`` section: how the hand is wired and how fast the loop runs."""
-
-    protocol: str = "dynamixel"
-    baud: int = 1_000_000
-    rate_hz: float = 100.0
-    feedback_every: int = 1
-    write_eeprom: bool = True       # false: never write a servo's EEPROM (return delay, mode, status level)
-
-    @classmethod
-    def from_hand(cls, raw: Mapping, source: str) -> BusSection:
-        top = Fields(raw, source, "hand config")
-        f = top.mapping("bus", default=None, what="bus section")
-        if f is None:
-            return cls()
-        f.reject_unknown(_BUS_FIELDS)
-        d = cls()
-        return cls(protocol=f.string("protocol", d.protocol, choices=PROTOCOLS),
-                   baud=f.integer("baud", d.baud, lo=1200, hi=10_500_000),
-                   rate_hz=f.number("rate_hz", d.rate_hz, lo=0.0, lo_open=True, hi=10_000.0),
-                   feedback_every=f.integer("feedback_every", d.feedback_every, lo=1, hi=1000),
-                   write_eeprom=f.boolean("write_eeprom", d.write_eeprom))
-
 
 class DryRunBus(Bus):
     """No hardware: prints each sync-write as one line; servos are ideal (present = last goal)."""
@@ -131,7 +100,7 @@ def target_bus(hand: HandModel, mapping: TendonMapping, port: str | None, protoc
             if sim_faults:
                 raise UserError("--sim-faults is for the built-in emulator; it cannot be used with --port")
             what = f"port {port}"
-        settings = BusSection.from_hand(hand.raw, hand.source)
+        settings = hand.config.bus
         bus = _open(protocol, port, baud, mapping, hand, settings.write_eeprom)
         stack.callback(bus.close)
         _check_modes(bus, mapping, settings.write_eeprom)
@@ -143,7 +112,7 @@ def _open(protocol: str | None, port: str, baud: int | None, mapping: TendonMapp
     from controller.bus import open_bus
 
     try:   # configure (Return Delay 0, replies to every instruction) writes EEPROM: only if allowed
-        return open_bus(protocol, port, baud, list(mapping.ids), hand=hand, warn=_note, configure=write_eeprom)
+        return open_bus(protocol, port, baud, list(mapping.ids), hand=hand.config, warn=_note, configure=write_eeprom)
     except BusError as err:
         raise BusFault(f"cannot bring up the bus on {port}: {err}", err.servo_id) from None
 
@@ -171,7 +140,7 @@ def _start_emulator(stack: contextlib.ExitStack, hand: HandModel, protocol: str 
     except ImportError as err:  # pragma: no cover - firmware_sim ships with handctl
         raise UserError(f"no --port given and the built-in emulator is unavailable ({err})") from None
     kwargs: dict[str, Any] = {"hand": hand.source, "faults": faults or None}
-    settings = BusSection.from_hand(hand.raw, hand.source)
+    settings = hand.config.bus
     kwargs["protocol"] = protocol or settings.protocol
     kwargs["baud"] = baud or settings.baud
     try:

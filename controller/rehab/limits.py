@@ -59,19 +59,10 @@ class HandView:
             raise UserError(f"rehab sessions run on hands with the default hand's 15 channels "
                             f"({CHANNELS[0]} .. {CHANNELS[-1]}); {hand.name} has "
                             f"{len(channels)} ({', '.join(channels[:3])}, ...)", hand.source)
-        raw = hand.raw
-        servos: dict[int, str] = {}
-        for item in ((raw.get("servos") or {}).get("list") or []):
-            if isinstance(item, dict) and "id" in item and "channel" in item:
-                servos[int(item["id"])] = str(item["channel"])
+        config = hand.config
+        servos = {s.id: s.channel for s in config.servos} if config.has_servos else {}
         cons = hand.constraints
-        safety = raw.get("safety") or {}
-        default = safety.get("load_threshold")
-        per = safety.get("load_thresholds") or {}
-        safety_load = None
-        if isinstance(default, (int, float)) or per:
-            given = {sid: per.get(sid, default) for sid in servos}
-            safety_load = {sid: float(v) for sid, v in given.items() if isinstance(v, (int, float))}
+        safety_load = {sid: config.safety.threshold_of(sid) for sid in servos} if servos else None
         return cls(
             source=str(hand.source or "hand"),
             lo_deg=tuple(float(v) for v in hand.theta_min_deg),

@@ -384,7 +384,7 @@ def _session_setup(prep: Prepared, opts: SessionOptions, out: TextIO) -> PlaySet
 
     from controller.play.config import load_play_setup
 
-    setup = load_play_setup(prep.hand_model.source, opts.calibration)
+    setup = load_play_setup(prep.hand_model, opts.calibration)
     for problem in setup.warnings:
         print(f"handctl: warning: {problem}", file=out)
     for note in [*setup.notes, setup.bench() if opts.bench else None]:

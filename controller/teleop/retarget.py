@@ -1,6 +1,6 @@
 """Human joint angles → a hand's channels: the ``retarget:`` section of a hand config.
 
-Per channel of the hand (its ``channels`` when it describes them, else the 15 of controller/names.py)::
+Per channel of the hand (its joints, ``hand.channels``)::
 
     command = clamp(scale · human[from] + offset_deg, min_deg, max_deg)
 
@@ -27,16 +27,17 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from controller.formats.fields import Fields
 from controller.formats.yamlio import load_file
-from controller.names import CHANNELS
 from controller.teleop.filter import FilterParams
 from controller.teleop.layout import ANGLE_INDEX, ANGLES
+
+if TYPE_CHECKING:
+    from controller.model.hand import HandModel
 
 DEFAULT_MIN_SCORE = 0.5
 # A relaxed thumb's metacarpal lies about 40° from the palm's long axis, on the thumb side, which the
@@ -47,10 +48,9 @@ MAX_SCALE = 10.0
 _CHANNEL_FIELDS = ("from", "scale", "offset_deg", "min_deg", "max_deg", "rest_deg")
 
 
-def hand_channels(hand: Any) -> tuple[str, ...]:
-    """The hand's channels: ``hand.channels`` when the hand describes its joints, else names.CHANNELS."""
-    channels = getattr(hand, "channels", None)
-    return tuple(channels) if channels else CHANNELS
+def hand_channels(hand: HandModel) -> tuple[str, ...]:
+    """The hand's channels (its joints in the config's order)."""
+    return hand.channels
 
 
 @dataclass(frozen=True)
@@ -122,24 +122,17 @@ class Retarget:
         return replace(self, channels=chans)
 
 
-def load_retarget(hand: Any, path: str | os.PathLike[str] | None = None) -> Retarget:
-    """The hand's retargeting: ``path`` if given, else its ``retarget:`` section (inline or a file), else
-    the defaults."""
-    raw_hand = getattr(hand, "raw", {}) or {}
-    source = str(getattr(hand, "source", "<hand>"))
+def load_retarget(hand: HandModel, path: str | os.PathLike[str] | None = None) -> Retarget:
+    """The hand's retargeting: ``path`` if given, else its config's ``retarget:`` section (inline or a
+    file), else the defaults."""
     if path is not None:
         name = os.fspath(path)
         return parse_retarget(load_file(name), name, hand)
-    section = raw_hand.get("retarget") if isinstance(raw_hand, dict) else None
-    if section is None:
-        return parse_retarget({}, source, hand)
-    if isinstance(section, str):
-        name = str(Path(source).parent / section)
-        return parse_retarget(load_file(name), name, hand)
-    return parse_retarget(section, source, hand)
+    section = hand.config.retarget
+    return parse_retarget(section.data, section.source, hand)
 
 
-def parse_retarget(data: Any, source: str, hand: Any) -> Retarget:
+def parse_retarget(data: Any, source: str, hand: HandModel) -> Retarget:
     """Check a ``retarget:`` mapping against the hand's channels and limits."""
     f = Fields(data if data is not None else {}, source, "retarget section")
     f.reject_unknown(("filter", "min_score", "channels"))
@@ -153,8 +146,8 @@ def parse_retarget(data: Any, source: str, hand: Any) -> Retarget:
                               ff.boolean("enabled", True))
     min_score = f.number("min_score", DEFAULT_MIN_SCORE, lo=0.0, hi=1.0)
     names = hand_channels(hand)
-    lo_all = [float(v) for v in getattr(hand, "theta_min_deg", [-180.0] * len(names))]
-    hi_all = [float(v) for v in getattr(hand, "theta_max_deg", [180.0] * len(names))]
+    lo_all = [float(v) for v in hand.theta_min_deg]
+    hi_all = [float(v) for v in hand.theta_max_deg]
     given = f.mapping("channels", {}, what="retarget channels") if f.has("channels") else None
     if given is not None:
         for key in given.data:
@@ -212,7 +205,7 @@ class ScaleFit:
     skipped: dict[str, str]                     # channel -> why it kept its scale
 
 
-def fit_scales(open_angles: np.ndarray, fist_angles: np.ndarray, retarget: Retarget, hand: Any) -> ScaleFit:
+def fit_scales(open_angles: np.ndarray, fist_angles: np.ndarray, retarget: Retarget, hand: HandModel) -> ScaleFit:
     """Per flexion channel, the scale and offset that map the human open hand to the robot's open hand
     (every joint at its rest) and the human fist to the robot's fist (every flexion joint at its static
     maximum, made feasible by the hand's constraints). Medians over each clip's frames."""
@@ -223,10 +216,8 @@ def fit_scales(open_angles: np.ndarray, fist_angles: np.ndarray, retarget: Retar
                for ch, c in zip(names, retarget.channels, strict=True)]
     rest = [c.rest_deg for c in retarget.channels]
     fist = [c.max_deg if flex else c.rest_deg for c, flex in zip(retarget.channels, is_flex, strict=True)]
-    constraints = getattr(hand, "constraints", None)
-    if constraints is not None:
-        rest = list(constraints.apply_tick(rest)[0])
-        fist = list(constraints.apply_tick(fist)[0])
+    rest = list(hand.constraints.apply_tick(rest)[0])
+    fist = list(hand.constraints.apply_tick(fist)[0])
     fitted: dict[str, tuple[float, float]] = {}
     skipped: dict[str, str] = {}
     out_open: dict[str, float] = {}

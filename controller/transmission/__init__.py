@@ -1,3 +1,3 @@
 """From joint angles to servo ticks: the tendon-pulley mapping and the per-servo calibration file.
 
-May import model and formats; never play, calibration, rehab or commands."""
+May import model, config and formats; never play, calibration, rehab or commands."""

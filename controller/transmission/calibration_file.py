@@ -23,7 +23,6 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from controller.errors import UserError
 from controller.formats import safe_write, yamlio
@@ -80,17 +79,6 @@ def linear_entry(lo_rad: float, hi_rad: float, ratio: float, rom: tuple[float, f
     d = ((rom[1] - 0.0) if inverted else (0.0 - rom[0])) * ratio
     zero = min(max(int((lo_rad + d) / scale), lo_t), hi_t)
     return ServoCalibration(zero, lo_t, hi_t, ratio, lo_rad)
-
-
-def calibration_path(hand_raw: Mapping, hand_source: str) -> Path:
-    """Where a hand config's ``calibration:`` key points (relative to the config file)."""
-    fields = Fields(hand_raw, hand_source, "hand config")
-    name = fields.string("calibration", default=None)
-    if name is None:
-        stem = Path(hand_source)
-        return stem.with_name(stem.stem + ".calibration.yaml")
-    path = Path(name)
-    return path if path.is_absolute() else Path(hand_source).parent / path
 
 
 def parse_calibration(data: object, source: str, expected_ids: Sequence[int] | None = None) -> Calibration:

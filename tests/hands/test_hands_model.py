@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controller.config.servos import parse_servos
 from controller.errors import UserError
 from controller.formats import yamlio
 from controller.model.hand import JointKind, load_hand, loads_hand
@@ -17,7 +18,7 @@ from controller.model.pose import Pose
 from controller.motion.gesture import parse_gesture
 from controller.motion.render import csv_header, render
 from controller.transmission.calibration_file import Calibration, ServoCalibration
-from controller.transmission.mapping import TendonMapping, Transmission, parse_servos
+from controller.transmission.mapping import TendonMapping, Transmission
 
 SMALL = """\
 name: small
@@ -148,7 +149,7 @@ servos:
 def mapping():
     hand = small()
     raw = yamlio.loads(SERVOS, "s.yaml")
-    specs = parse_servos(raw, "s.yaml", hand)
+    specs = parse_servos(raw, "s.yaml", hand.joints)
     cal = Calibration({1: ServoCalibration(1000, 0, 2000), 2: ServoCalibration(2048, 0, 4095),
                        3: ServoCalibration(2048, 0, 4095), 4: ServoCalibration(100, 100, 1100),
                        5: ServoCalibration(500, 0, 1000), 6: ServoCalibration(700, 0, 4095)})

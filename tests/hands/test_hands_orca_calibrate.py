@@ -175,6 +175,6 @@ def test_import_orca_carries_the_calibration_sequence_and_travel(tmp_path: Path)
         fh.write("\n".join(steps) + "\n")
     import_orca(model, tmp_path / "hand.yaml")
     hand = load_hand(tmp_path / "hand.yaml")
-    assert hand.raw["calibration_sequence"] == [["thumb.cmc"], ["index.abd", "little.abd"]]
+    assert [g.channels for g in hand.config.calibration_sequence] == [("thumb.cmc",), ("index.abd", "little.abd")]
     specs = {s.channel: s for s in load_play_setup(tmp_path / "hand.yaml").specs}
     assert specs["index.abd"].travel_deg == 39.11 and specs["middle.abd"].travel_deg is None

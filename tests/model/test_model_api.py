@@ -21,8 +21,8 @@ def test_arrays_have_one_value_per_channel(hand):
     assert hand.theta_max_deg[CHANNEL_INDEX["index.pip"]] == 110
 
 
-def test_other_sections_are_kept_raw(hand):
-    assert "servos" in hand.raw and "bus" in hand.raw
+def test_other_sections_are_in_the_config(hand):
+    assert hand.config.has_servos and hand.config.bus.protocol == "dynamixel"
     assert hand.source.endswith("hand.yaml")
 
 

@@ -78,7 +78,7 @@ def test_base_config_loads_with_defaults_from_the_paper():
     index = hand.fingers["index"]
     assert index.bone_ratio == (5, 3, 2) and index.s_mm == pytest.approx(65 * 5 / 9)
     assert index.bones_mm == pytest.approx((32.5, 19.5, 13.0))
-    assert hand.raw["servos"] == {"anything": ["the", "play", "part", "reads", "this"]}
+    assert hand.config.has_servos          # the play part's section: the model does not read it
     assert len(hand.constraints.names) == 2 * len(CHANNELS) + 2
 
 

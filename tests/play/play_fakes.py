@@ -12,9 +12,10 @@ from pathlib import Path
 import pytest
 
 from controller.bus.base import Bus, BusError, ReplyTimeout, ServoInfo, ServoMissing, ServoState
+from controller.config.servos import parse_servos
 from controller.formats import yamlio
 from controller.transmission.calibration_file import load_calibration
-from controller.transmission.mapping import TendonMapping, parse_servos
+from controller.transmission.mapping import TendonMapping
 
 ROOT = Path(__file__).resolve().parents[2]
 HAND = ROOT / "configs" / "hand.yaml"

@@ -6,13 +6,13 @@ import os
 import pytest
 from play_fakes import CAL, HAND
 
+from controller.config.calibration import calibration_path
 from controller.errors import UserError
 from controller.formats import yamlio
 from controller.transmission import calibration_file as calmod
 from controller.transmission.calibration_file import (
     Calibration,
     ServoCalibration,
-    calibration_path,
     format_calibration,
     load_calibration,
     parse_calibration,

@@ -8,11 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from play_fakes import HAND, shipped_mapping
 
+from controller.config.servos import parse_servos
 from controller.errors import UserError
 from controller.formats import yamlio
 from controller.names import CHANNEL_INDEX, CHANNELS
 from controller.transmission.calibration_file import Calibration, ServoCalibration
-from controller.transmission.mapping import PulleyMap, RoutingMap, TendonMapping, TickMap, parse_servos
+from controller.transmission.mapping import PulleyMap, RoutingMap, TendonMapping, TickMap
 
 angles = st.lists(st.floats(-30.0, 120.0, allow_nan=False), min_size=15, max_size=15)
 

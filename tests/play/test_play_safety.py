@@ -5,6 +5,7 @@ import pytest
 from play_fakes import HAND, shipped_mapping
 
 from controller.bus.base import ReplyTimeout, ServoState
+from controller.config.safety import parse_safety
 from controller.errors import UserError
 from controller.formats import yamlio
 from controller.names import CHANNEL_INDEX
@@ -175,7 +176,7 @@ def test_per_servo_threshold_overrides_the_default():
 
 def test_shipped_safety_section_parses():
     raw = yamlio.load_file(HAND)
-    cfg = SafetyConfig.from_hand(raw, str(HAND))
+    cfg = parse_safety(raw, str(HAND))
     assert cfg.alarm_policy in ("stop", "hold") and cfg.max_consecutive_failures >= 1
     assert len(cfg.rest_pose) == 15
 
@@ -190,10 +191,10 @@ def test_shipped_safety_section_parses():
 ])
 def test_bad_safety_sections_name_file_and_line(section, message, line):
     with pytest.raises(UserError) as info:
-        SafetyConfig.from_hand(yamlio.loads(section, "h.yaml"), "h.yaml")
+        parse_safety(yamlio.loads(section, "h.yaml"), "h.yaml")
     assert message in str(info.value) and str(info.value).startswith(f"h.yaml:{line}:")
 
 
 def test_rest_pose_by_channel():
-    cfg = SafetyConfig.from_hand(yamlio.loads("safety:\n  rest_pose: {index.mcp: 20}\n", "h"), "h")
+    cfg = parse_safety(yamlio.loads("safety:\n  rest_pose: {index.mcp: 20}\n", "h"), "h")
     assert cfg.rest_pose[CHANNEL_INDEX["index.mcp"]] == 20.0 and cfg.rest_pose[0] == 0.0
