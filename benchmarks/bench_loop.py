@@ -15,6 +15,7 @@ Prints one table; ratios are achieved/target rate and p99 period error / 0.5 ms 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -53,9 +54,8 @@ def run_loop(bus: Any, setup: Any, rate: float, seconds: float, feedback_every: 
     kwargs: dict[str, Any] = {"rate_hz": rate, "feedback_every": feedback_every, "rt": rt, "handle_signals": False}
     if read_fields != "default":
         kwargs["read_fields"] = read_fields
-    setup.safety.on_finish = "stay"       # measure the motion, not the ramps
-    setup.safety.at_exit = "hold"
-    setup.safety.startup_speed_dps = 300.0
+    # measure the motion, not the ramps
+    setup.safety = dataclasses.replace(setup.safety, on_finish="stay", at_exit="hold", startup_speed_dps=300.0)
     loop = RealtimeLoop(hand, bus, setup.mapping, LoopConfig(**kwargs), safety=setup.safety_policy())
     meter = StealMeter().start()
     stats = dict(loop.run(source).stats)
