@@ -227,8 +227,6 @@ def _parse_joint(channel: str, f: Fields, default_u0: str, a: float, b: float) -
         raise f.error(f"max_deg {hi:g} cannot be reached: the tendon chord only shortens up to 180 degrees "
                       f"of flexion; expected a value below 180", "max_deg")
     speed = f.number("max_speed_dps", lo=0.0, lo_open=True, hi=MAX_SPEED_DPS)
-    return JointSpec(channel, u0, lo, hi, speed, a, b, f.line())
-    speed = f.number("max_speed_dps", lo=0.0, lo_open=True, hi=MAX_SPEED_DPS)
     return JointSpec(channel, u0, lo, hi, speed, a, b, f.line(), JointKind.TENDON, 0.0, _follows(channel, f))
 
 

@@ -172,3 +172,21 @@ def test_rehab_sees_the_load_back_off_the_safety_layer_applies(tmp_path: Path) -
     assert view.servo_channels == {s.id: s.channel for s in hand.config.servos}
     assert view.safety_load == {sid: SafetyConfig().load_threshold for sid in range(1, 16)}
     assert HandView.of(load_hand(HAND)).safety_load == {sid: 0.6 for sid in range(1, 16)}
+
+
+@pytest.mark.parametrize(("follows", "k"), [("{of: pip, k: 0.5}", 0.5), ("none", None), (None, 2 / 3)])
+def test_a_tendon_dip_follows_what_its_config_says(follows: str | None, k: float | None) -> None:
+    """docs/hands.md: ``follows: {of: pip, k: 0.5}`` changes a dip's rule, ``follows: none`` turns it
+    off, nothing gives 2/3 (a tendon dip's written rule used to be dropped: no rule at all)."""
+    from controller.model.hand import loads_hand
+
+    old = '      dip: {u0: "2/5", min_deg: -10, max_deg: 90, max_speed_dps: 300}'
+    text = HAND.read_text()
+    assert text.count(old) == 4                  # index: the first
+    if follows is not None:
+        text = text.replace(old, old[:-1] + f", follows: {follows}}}", 1)
+    hand = loads_hand(text, "h.yaml")
+    assert hand.kind("index.dip").value == "tendon"
+    rules = {(hand.channels[r.joint], hand.channels[r.of]): r.k for r in hand.rules}
+    assert rules.get(("index.dip", "index.pip")) == (pytest.approx(k) if k is not None else None)
+    assert rules[("middle.dip", "middle.pip")] == pytest.approx(2 / 3)
