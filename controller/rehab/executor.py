@@ -3,7 +3,8 @@
 ``SessionSource.target(t, feedback)`` walks the plan's reps and steps on a *session clock* that stops
 while paused, and returns the commanded joint angles. It also
 
-- pauses/resumes, skips a block and stops (ramp to rest) when ``Controls`` asks (keys, signals);
+- pauses/resumes, skips a block and stops (ramp to rest) when ``Controls`` asks (keys, signals, the
+  clinic's buttons);
 - reverses on load: when a servo's load passes the profile's threshold during a flexion move or a
   hold in flexion (two feedback samples in a row, so one glitch does not count), it moves back to the
   excursion's start,
@@ -43,16 +44,20 @@ ENDPOINT_TOL_DEG = 1e-6
 
 
 
+REQUESTS = ("pause", "pause_on", "resume", "skip", "stop")
+
+
 class Controls:
-    """Requests from keys or signals; safe to set from a signal handler or another thread."""
+    """Requests from keys, signals or the clinic; safe to set from a signal handler or another thread."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._pending: list[str] = []
 
     def request(self, what: str) -> None:
-        """``"pause"`` (toggle), ``"skip"`` (the block) or ``"stop"``."""
-        if what not in ("pause", "skip", "stop"):
+        """``"pause"`` (toggle: a key, SIGUSR1), ``"pause_on"`` / ``"resume"`` (pause or resume, whatever
+        the state: a button pressed twice does the same once), ``"skip"`` (the block) or ``"stop"``."""
+        if what not in REQUESTS:
             raise ValueError(what)
         with self._lock:
             self._pending.append(what)
@@ -87,6 +92,12 @@ class Progress:
     reps_done: int
     reps_planned: int
     stopping: bool
+    # for a live view (the clinic): the posture commanded now and the newest read, per exercised joint
+    posture_deg: dict[str, float] = field(default_factory=dict)
+    feedback_deg: dict[str, float] = field(default_factory=dict)
+    reached_deg: dict[str, tuple[float, float]] = field(default_factory=dict)   # this rep so far, from feedback
+    load: dict[str, float] = field(default_factory=dict)                        # |load| per joint, newest read
+    reversals: int = 0                                                          # this run, so far
 
 
 @dataclass
@@ -156,6 +167,8 @@ class SessionSource:
         self.status_period_s = status_period_s
         self.next_status_t = 0.0
         self.end_reason = ""
+        self.last_feedback: Feedback | None = None
+        self.reversals = 0
 
     # -- public -------------------------------------------------------------------------------
     @property
@@ -172,9 +185,33 @@ class SessionSource:
         if self.steps and self.step_i < len(self.steps):
             label = self.steps[self.step_i].label
         done_s = max(0.0, planned - remaining)
-        return Progress(rep, label, self.paused, self.session_s + self.elapsed_offset, remaining,
-                        done_s / planned if planned > 0 else 1.0, self.reps_done, len(self.plan.reps),
-                        self.ending is not None)
+        out = Progress(rep, label, self.paused, self.session_s + self.elapsed_offset, remaining,
+                       done_s / planned if planned > 0 else 1.0, self.reps_done, len(self.plan.reps),
+                       self.ending is not None, reversals=self.reversals)
+        if rep is not None:
+            self._live_fields(rep, out)
+        return out
+
+    def _live_fields(self, rep: Rep, out: Progress) -> None:
+        """The exercised joints' commanded and measured angles, reached range and load (a live view's)."""
+        cmd, fb, stats = self.cmd, self.last_feedback, self.stats
+        by_channel: dict[str, float] = {}
+        if fb is not None:
+            for sid, load in (fb.load or {}).items():
+                if load is not None and sid in self.channels:
+                    by_channel[self.channels[sid]] = round(abs(float(load)), 3)
+        for joint in rep.joints:
+            i = CHANNEL_INDEX[joint]
+            if cmd:
+                out.posture_deg[joint] = round(cmd[i], 1)
+            if fb is not None:
+                v = fb.theta_deg[i]
+                if v is not None and v == v:
+                    out.feedback_deg[joint] = round(float(v), 1)
+            if stats is not None and joint in stats.lo:
+                out.reached_deg[joint] = (round(stats.lo[joint], 1), round(stats.hi[joint], 1))
+            if joint in by_channel:
+                out.load[joint] = by_channel[joint]
 
     def finish(self, reason: str, detail: str = "") -> None:
         """Log the end of the session (the runner calls this when the loop stopped it)."""
@@ -328,6 +365,10 @@ class SessionSource:
         if self.ended or self.ending is not None:
             return
         now = _r(self.session_s + self.elapsed_offset)
+        if request in ("pause_on", "resume"):
+            if self.paused == (request == "pause_on"):
+                return         # already so: nothing to do, nothing to log
+            request = "pause"
         if request == "pause":
             self.paused = not self.paused
             if self.paused:
@@ -381,6 +422,7 @@ class SessionSource:
                 stats.motion_s += dt
 
     def _observe(self, fb: Feedback) -> None:
+        self.last_feedback = fb
         self._faults(fb)
         rep = self.current_rep
         stats = self.stats
@@ -466,6 +508,7 @@ class SessionSource:
         step = self.steps[self.step_i]
         channel = policy.channels.get(sid)
         self.in_a_row += 1
+        self.reversals += 1
         self.stats.reversals += 1
         angle = fb.theta_deg[CHANNEL_INDEX[channel]] if channel in CHANNEL_INDEX else None
         commanded = self.cmd[CHANNEL_INDEX[channel]] if channel in CHANNEL_INDEX and self.cmd else None
@@ -551,4 +594,4 @@ def reversal_settings(plan: Plan) -> ReversalSettings | None:
     return ReversalSettings(thresholds, channels, policy.hold_s, policy.reduce_to, policy.stop_after)
 
 
-__all__ = ["Controls", "Progress", "ReversalSettings", "SessionSource", "reversal_settings"]
+__all__ = ["REQUESTS", "Controls", "Progress", "ReversalSettings", "SessionSource", "reversal_settings"]

@@ -61,6 +61,14 @@ class SessionOptions:
     # --view: opens the live 3D view (setup, title) -> controller.commands._viewer.LiveView; the session
     # command passes it in (rehab sits below the commands and does not import them)
     view: Callable[[Any, str], Any] | None = None
+    # A program that drives the session itself (the clinic): its own controls (pause, resume, skip,
+    # stop), a status feed every ``status_period_s`` (from the loop's thread: keep it quick), every event
+    # as it is logged, and the path of a new log instead of one named in ``log_dir``.
+    controls: Controls | None = None
+    on_status: Callable[[Progress], None] | None = None
+    status_period_s: float = 0.25
+    on_event: Callable[[Event], None] | None = None
+    log_file: str | None = None
 
 
 @dataclass
@@ -340,6 +348,8 @@ class _Run:
     def emit(self, event: Event) -> None:
         self.log.write(event)
         self.view.event(event)
+        if self.opts.on_event is not None:
+            self.opts.on_event(event)
 
 
 def _run_session(opts: SessionOptions, out: TextIO, endings: SignalEndings) -> int:
@@ -354,11 +364,18 @@ def _run_session(opts: SessionOptions, out: TextIO, endings: SignalEndings) -> i
     plan = prep.plan
     config = LoopConfig(rate_hz=opts.rate or setup.bus.rate_hz, feedback_every=setup.bus.feedback_every,
                         handle_signals=False)   # stop signals: `endings`, handed to the loop below
-    log_path = (Path(prep.resume_log.path) if prep.resume_log is not None
-                else _new_log_path(opts.log_dir, prep.script.name))
+    if prep.resume_log is not None:
+        log_path = Path(prep.resume_log.path)
+    elif opts.log_file is not None:
+        log_path = Path(opts.log_file)
+        if os.path.lexists(log_path):
+            raise UserError(f"{log_path} exists; a new session log is never written over another")
+    else:
+        log_path = _new_log_path(opts.log_dir, prep.script.name)
     view = ProgressView(out, plan)
     live = opts.view(setup, f"handctl session: {prep.script.name}") if opts.view is not None else None
-    run = _Run(prep, opts, out, setup, config, view, live, Controls(), SessionLog(log_path))
+    controls = opts.controls if opts.controls is not None else Controls()
+    run = _Run(prep, opts, out, setup, config, view, live, controls, SessionLog(log_path))
     try:
         source, exit_code = _run_on_bus(run, endings)
     except Stopped:
@@ -412,7 +429,7 @@ def _run_on_bus(run: _Run, endings: SignalEndings) -> tuple[SessionSource, int]:
         print(f"handctl: log {run.log.path}; running on {where} at {run.config.rate_hz:g} Hz "
               f"(keys: p pause/resume, s skip block, q stop; Ctrl-C stops)", file=out)
         source = SessionSource(plan, run.emit, reversal_settings(plan), run.controls, prep.start_rep,
-                               prep.elapsed_s, status=run.view.tick)
+                               prep.elapsed_s, status=_status_feed(run), status_period_s=opts.status_period_s)
         loop_source: Any = source
         if run.live is not None:       # the view's label: the exercise, set and rep running now
             run.live.label = lambda: run.view.line(source.progress())
@@ -428,6 +445,18 @@ def _run_on_bus(run: _Run, endings: SignalEndings) -> tuple[SessionSource, int]:
             source.finish(result.stop_reason)
             exit_code = result.exit_code
     return source, exit_code
+
+
+def _status_feed(run: _Run) -> Callable[[Progress], None]:
+    """The progress line, and the program's status feed when one is given."""
+    feed = run.opts.on_status
+    if feed is None:
+        return run.view.tick
+
+    def both(progress: Progress) -> None:
+        run.view.tick(progress)
+        feed(progress)
+    return both
 
 
 def _run_loop(loop: RealtimeLoop, loop_source: Any, source: SessionSource, view: ProgressView) -> LoopResult:
