@@ -36,6 +36,7 @@ COMMANDS: tuple[str, ...] = (
     "mirror",
     "export",
     "view",
+    "clinic",
 )
 
 
