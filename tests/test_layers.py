@@ -1,7 +1,7 @@
 """The package layers: a lower layer never imports a higher one, and firmware_sim never imports controller.
 
 Ranks follow one tick (see controller/*/__init__.py): formats -> model -> motion -> fit (and teleop) ->
-transmission -> play -> calibration | rehab | live -> commands -> cli. ``bus`` stands apart: it may use
+transmission -> play -> calibration | rehab | live -> clinic -> commands -> cli. ``bus`` stands apart: it may use
 formats and errors, and only play and above may use it.
 """
 from __future__ import annotations
@@ -28,9 +28,10 @@ RANK = {
     "rehab": 6,
     "live": 6,
     "hands": 6,
-    "commands": 7,
-    "cli": 8,
-    "__main__": 9,
+    "clinic": 7,
+    "commands": 8,
+    "cli": 9,
+    "__main__": 10,
 }
 # Pairs of the same rank that may still not import each other.
 APART = {("transmission", "fit"), ("fit", "transmission"), ("bus", "fit"), ("bus", "transmission"),
@@ -38,7 +39,9 @@ APART = {("transmission", "fit"), ("fit", "transmission"), ("bus", "fit"), ("bus
          ("calibration", "rehab"), ("rehab", "calibration"),
          ("live", "rehab"), ("rehab", "live"), ("live", "calibration"), ("calibration", "live"),
          ("teleop", "fit"), ("fit", "teleop"), ("teleop", "transmission"), ("transmission", "teleop"),
-         ("teleop", "bus"), ("bus", "teleop")}
+         ("teleop", "bus"), ("bus", "teleop"),
+         # the clinic drives the hand only through the rehab runner (and play below it)
+         ("clinic", "live"), ("clinic", "calibration"), ("clinic", "hands")}
 
 
 def _layer(module: str) -> str | None:

@@ -7,9 +7,10 @@ history, progress charts and reports. The JSONL session log stays the source of 
 
 Parts, one job each: ``db`` and ``schema`` (the database and its migrations), ``security``,
 ``users``, ``records``, ``programs``, ``importer``, ``history``, ``forms``, ``worker`` and ``runs``
-(sessions on the hand), ``charts``, ``reports``, ``pdf``, ``web`` (the pages) and ``server``.
+(sessions on the hand), ``charts``, ``reports``, ``pdf``, ``web`` (the guards of every request),
+``pages`` and ``server``.
 
 Ranked above rehab and live, below commands: may import rehab, play and everything below them.
 The web framework and the PDF writer are the optional ``[clinic]`` extra, imported only by
-``web``, ``server`` and ``pdf``.
+``web``, ``pages``, ``server`` and ``pdf``.
 """

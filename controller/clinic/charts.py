@@ -16,7 +16,7 @@ from controller.names import CHANNELS, FINGERS
 JOINT_COLOURS = {"mcp": "#1f4e9c", "pip": "#2a9d3c", "dip": "#c2571a", "cmc": "#6b3fa0", "ip": "#c2571a",
                  "abd": "#777777"}
 WIDTH, HEIGHT = 420, 200
-LEFT, RIGHT, TOP, BOTTOM = 42, 12, 26, 28
+LEFT, RIGHT, TOP, BOTTOM = 42, 12, 38, 28
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ def _nice_range(lo: float, hi: float) -> tuple[float, float, float]:
     return math.floor(lo / step) * step, math.ceil(hi / step) * step, step
 
 
-def _frame(x_max: int, y_lo: float, y_hi: float, step: float, unit: str, title: str) -> list[str]:
+def _frame(x_max: int, y_lo: float, y_hi: float, step: float, unit: str, title: str, xlabel: str = "") -> list[str]:
     w, h = WIDTH - LEFT - RIGHT, HEIGHT - TOP - BOTTOM
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {WIDTH} {HEIGHT}" width="{WIDTH}" height="{HEIGHT}" '
            f'role="img" aria-label="{html.escape(title)}" font-family="sans-serif" font-size="11">',
@@ -50,7 +50,8 @@ def _frame(x_max: int, y_lo: float, y_hi: float, step: float, unit: str, title: 
         out.append(f'<line x1="{LEFT}" x2="{LEFT + w}" y1="{y:.1f}" y2="{y:.1f}" stroke="#e2e2e2"/>')
         out.append(f'<text x="{LEFT - 4}" y="{y + 4:.1f}" text-anchor="end">{v:g}{unit}</text>')
         v += step
-    out.append(f'<text x="{LEFT + w / 2:.0f}" y="{HEIGHT - 6}" text-anchor="middle">sessions 1 to {x_max}</text>')
+    out.append(f'<text x="{LEFT + w / 2:.0f}" y="{HEIGHT - 6}" text-anchor="middle">'
+               f'{html.escape(xlabel or f"sessions 1 to {x_max}")}</text>')
     return out
 
 
@@ -88,22 +89,23 @@ def rom_charts(trend: dict[str, list[tuple[int, float, float]]], sessions: int) 
             if len(trend[j]) == 1:
                 x, y = _xy(trend[j][0][0], trend[j][0][2], sessions, y_lo, y_hi)
                 out.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3" fill="{colour}"/>')
-            lx = WIDTH - RIGHT - 48 * (len(joints) - k)
-            out.append(f'<rect x="{lx}" y="7" width="10" height="10" fill="{colour}"/>'
-                       f'<text x="{lx + 13}" y="16">{html.escape(j.split(".", 1)[1])}</text>')
+            lx = LEFT + 70 * k
+            out.append(f'<rect x="{lx}" y="22" width="18" height="3" fill="{colour}"/>'
+                       f'<text x="{lx + 22}" y="27">{html.escape(j.split(".", 1)[1])}</text>')
+        out.append(f'<text x="{WIDTH - RIGHT}" y="27" text-anchor="end" fill="#555">solid: highest, dashed: lowest</text>')
         out.append("</svg>")
         charts.append(Chart(title, "\n".join(out)))
     return charts
 
 
 def bar_chart(values: Sequence[float], title: str, unit: str = "", colour: str = "#c2571a",
-              targets: Sequence[float] | None = None) -> Chart:
+              targets: Sequence[float] | None = None, xlabel: str = "") -> Chart:
     """One bar per value (and a target tick per bar when given), e.g. reversals per session."""
     top = max([1.0, *values, *(targets or [])])
     y_lo, y_hi, step = _nice_range(0.0, top)
     y_lo = 0.0
     n = max(1, len(values))
-    out = _frame(n, y_lo, y_hi, step, unit, title)
+    out = _frame(n, y_lo, y_hi, step, unit, title, xlabel)
     w, h = WIDTH - LEFT - RIGHT, HEIGHT - TOP - BOTTOM
     slot = w / n
     bar = max(1.0, slot * 0.7)

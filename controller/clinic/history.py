@@ -41,7 +41,8 @@ def history(db: Database, patient_id: int, since: str | None = None, until: str 
     patient = db.one("SELECT * FROM patients WHERE id = ?", (patient_id,))
     if patient is None:
         raise UserError(f"no patient {patient_id}")
-    where, params = "s.patient_id = ?", [patient_id]
+    where = "s.patient_id = ?"
+    params: list[Any] = [patient_id]
     if since:
         where += " AND s.day >= ?"
         params.append(since)

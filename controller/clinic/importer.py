@@ -20,7 +20,7 @@ from controller.clinic.db import Database
 from controller.clinic.users import now_iso, record
 from controller.errors import UserError
 from controller.formats.safe_read import open_regular
-from controller.rehab.events import EventKind, SessionEnd
+from controller.rehab.events import EventKind
 from controller.rehab.log import MAX_LINE_BYTES, MAX_LOG_BYTES, LogContents, read_log
 
 NO_END = "killed"     # a log without a session_end: the process died (or the session still runs)
@@ -124,7 +124,7 @@ def summarize(log: LogContents, key: str, size: int) -> LogSummary:
         script=str(start.get("script_name") or Path(str(start.get("script", "?"))).stem),
         script_sha256=str(start.get("script_sha256", "")), profile_sha256=str(start.get("profile_sha256", "")),
         planned_reps=int(start.get("planned_reps", 0)), reps_done=len(done),
-        ending=cast(SessionEnd, end)["reason"] if end is not None else NO_END,
+        ending=end["reason"] if end is not None else NO_END,
         reversals=reversals, pauses=pauses, session_s=round(session_s, 2), runs=runs,
         rom={j: (round(lo[j], 1), round(hi[j], 1)) for j in lo if j in hi}, notes=list(log.notes))
 

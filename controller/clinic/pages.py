@@ -18,6 +18,7 @@ from typing import Any
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import UploadFile
 from starlette.middleware import Middleware
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
@@ -171,7 +172,7 @@ def build_app(cfg: ClinicConfig) -> Starlette:
                                          forms.text(values["notes"], "notes"), values["profile"], person.name)
         except UserError as err:
             return render(person, "patient_form.html", status=400, title="New patient", values=values, new=True,
-                          message=form_message(err), field=getattr(err, "field", ""), line=err.line)
+                          message=form_message(err), field=str(getattr(err, "field", "")), line=err.line)
         return RedirectResponse(f"/patients/{pid}", status_code=303)
 
     def patient_page(request: Request, person: Who, form: Any) -> Response:
@@ -219,7 +220,7 @@ def build_app(cfg: ClinicConfig) -> Starlette:
         upload = form.get("upload")
         text = str(form.get("profile", ""))
         try:
-            if upload is not None and getattr(upload, "filename", ""):
+            if isinstance(upload, UploadFile) and upload.filename:
                 raw = upload.file.read(forms.MAX_FILE_BYTES + 1)
                 if len(raw) > forms.MAX_FILE_BYTES:
                     raise forms.FormError("profile", f"the file is over {forms.MAX_FILE_BYTES // 1024} KiB; a profile "
@@ -397,7 +398,7 @@ def build_app(cfg: ClinicConfig) -> Starlette:
             upload = form.get("upload")
             text = str(form.get("script", ""))
             try:
-                if upload is not None and getattr(upload, "filename", ""):
+                if isinstance(upload, UploadFile) and upload.filename:
                     raw = upload.file.read(forms.MAX_FILE_BYTES + 1)
                     if len(raw) > forms.MAX_FILE_BYTES:
                         raise forms.FormError("script", f"the file is over {forms.MAX_FILE_BYTES // 1024} KiB; a session "

@@ -32,7 +32,7 @@ class SessionReport:
 
     def set_rows(self) -> list[dict[str, Any]]:
         """Per set: planned, completed, reversals and the mean highest angle per joint."""
-        rows = []
+        rows: list[dict[str, Any]] = []
         if self.summary is None:
             return rows
         for s in self.summary.sets:
@@ -100,4 +100,5 @@ def period_report(db: Database, patient_id: int, since: str | None = None, until
 
 def adherence_chart(adherence: programs.Adherence) -> charts.Chart:
     return charts.bar_chart([float(w.done) for w in adherence.weeks], "sessions done per week (bar: prescribed)",
-                            colour="#2a9d3c", targets=[w.prescribed for w in adherence.weeks])
+                            colour="#2a9d3c", targets=[w.prescribed for w in adherence.weeks],
+                            xlabel=f"weeks 1 to {len(adherence.weeks)}")

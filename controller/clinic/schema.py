@@ -28,7 +28,7 @@ class Migration:
 
 
 def migrations() -> list[Migration]:
-    folder = resources.files("controller.clinic").joinpath("data", "migrations")
+    folder = resources.files("controller.clinic") / "data" / "migrations"
     out = []
     for entry in sorted(folder.iterdir(), key=lambda e: e.name):
         if entry.name.endswith(".sql"):

@@ -10,6 +10,7 @@ exits with the signal's exit code.
 """
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import signal
 import sys
@@ -189,7 +190,5 @@ def _import_forever(db: schema.Database, folder: Path, runs: Runs, stop: threadi
         for path in sorted(folder.glob("*.jsonl")):
             if str(path) == running:
                 continue
-            try:
+            with contextlib.suppress(UserError):
                 importer.import_log(db, path, "clinic")
-            except UserError:
-                pass

@@ -9,7 +9,7 @@
 - CSRF: every POST carries the login's token (or, without users, one bound to the browser's cookie)
   and, if the browser sends an ``Origin``, it must be the clinic's own.
 - Headers: a strict Content-Security-Policy (no inline script or style, nothing from elsewhere),
-  ``no-store`` caching, no referrer; error pages say what went wrong in general words only.
+  ``no-store`` caching, no referrer to other sites; error pages say what went wrong in general words only.
 """
 from __future__ import annotations
 
@@ -112,7 +112,7 @@ def set_security_headers(response: Response) -> None:
     h = response.headers
     h.setdefault("Content-Security-Policy", CSP)
     h.setdefault("X-Content-Type-Options", "nosniff")
-    h.setdefault("Referrer-Policy", "no-referrer")
+    h.setdefault("Referrer-Policy", "same-origin")   # "no-referrer" makes a form's Origin "null"
     h.setdefault("X-Frame-Options", "DENY")
     h.setdefault("Cache-Control", "no-store")
 

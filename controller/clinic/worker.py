@@ -24,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TextIO, cast
 
 from controller.errors import BusFault, UserError
 from controller.rehab.executor import REQUESTS, Progress
@@ -160,7 +160,7 @@ def _child_main(conn: Any, spec: RunSpec) -> None:
                           status_period_s=1.0 / spec.status_hz, on_event=on_event, log_file=spec.log_file)
     code, message = 1, ""
     try:
-        code = run_session(opts, lines)
+        code = run_session(opts, cast(TextIO, lines))
     except UserError as err:
         message = str(err)
     except BusFault as err:

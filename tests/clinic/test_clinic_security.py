@@ -107,14 +107,14 @@ def test_pages_send_a_strict_content_security_policy_and_no_caching(tmp_path):
     r = client.get("/patients")
     csp = r.headers["content-security-policy"]
     assert "script-src 'self'" in csp and "default-src 'none'" in csp and "unsafe-inline" not in csp
-    assert r.headers["cache-control"] == "no-store" and r.headers["referrer-policy"] == "no-referrer"
+    assert r.headers["cache-control"] == "no-store" and r.headers["referrer-policy"] == "same-origin"
     assert "<script>" not in r.text and " style=" not in r.text and "http://" not in r.text.replace(
         'xmlns="http://www.w3.org/2000/svg"', "")
     client.close()
 
 
 def test_error_pages_show_no_server_detail_and_no_patient_data(tmp_path, capsys, monkeypatch):
-    client, cfg = make_app(tmp_path)
+    client, _cfg = make_app(tmp_path)
     page = client.get("/patients/new")
     client.post("/patients/new", data={"csrf": csrf_of(page.text), "code": "p-1", "name": "Secret Name", "notes": "",
                                        "profile": profile("p-1")})
