@@ -5,7 +5,8 @@ profile and hand hashes), so the same log imported twice, from any path, is one 
 has grown since (a resumed session, or one that was running) updates its row, and a log whose size
 has not changed is skipped without being read. The log's ``patient`` (the profile's identifier)
 links the session to a patient; an unknown one becomes a new patient. Pain scores and comments
-entered in the clinic live beside the summary and survive a re-import.
+entered in the clinic live beside the summary and survive a re-import. Every event is read and
+checked as ``handctl report`` reads it, except the traces, which the summary does not use.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from controller.rehab.events import EventKind
 from controller.rehab.log import MAX_LINE_BYTES, MAX_LOG_BYTES, LogContents, read_log
 
 NO_END = "killed"     # a log without a session_end: the process died (or the session still runs)
+SKIPPED = frozenset({EventKind.TRACE.value})   # a second of angles and loads: the summary uses none
 
 
 @dataclass
@@ -151,7 +153,7 @@ def import_log(db: Database, path: str | os.PathLike[str], who: str = "import", 
             db.execute("UPDATE sessions SET running = ? WHERE id = ?", (int(running), known["id"]))
         code = db.value("SELECT code FROM patients WHERE id = ?", (known["patient_id"],))
         return Imported(int(known["id"]), name, False, True, False, str(code))
-    summary = summarize(read_log(name), key, size)
+    summary = summarize(read_log(name, skip=SKIPPED), key, size)
     if not summary.patient.strip():
         raise UserError("the log's session_start names no patient; cannot link it to one", name, 1)
     return store(db, summary, name, who, running)

@@ -167,13 +167,16 @@ def _parse_line(line: bytes) -> Any:
         raise ValueError("not UTF-8") from None
 
 
-def read_log(path: str | Path) -> LogContents:
+def read_log(path: str | Path, skip: frozenset[str] = frozenset()) -> LogContents:
     """Parse a session log; a torn last line (a kill mid-write) is dropped with a note.
 
     Bounded: only a regular file of at most ``MAX_LOG_BYTES``, lines of at most ``MAX_LINE_BYTES``,
     integers of at most ``MAX_INT_DIGITS`` digits, and every known event's fields checked against
-    ``log_schema`` -- each problem one ``FILE:LINE`` line."""
+    ``log_schema`` -- each problem one ``FILE:LINE`` line. Events of a kind in ``skip`` (a reader
+    that has no use for ``trace``) are left out unread when the line starts as the writer writes it
+    (``{"event":"trace"``), and left out unchecked otherwise."""
     name = str(path)
+    prefixes = tuple(f'{{"event":"{kind}"'.encode() for kind in skip)
     raw = read_bytes(name, MAX_LOG_BYTES, "the session log")
     lines = raw.split(b"\n")
     complete_last = raw.endswith(b"\n")
@@ -185,6 +188,8 @@ def read_log(path: str | Path) -> LogContents:
         if not line.strip():
             continue
         torn = number == len(lines) and not complete_last
+        if prefixes and not torn and line.startswith(prefixes):
+            continue
         try:
             event = _parse_line(line)
         except ValueError as err:
@@ -199,6 +204,8 @@ def read_log(path: str | Path) -> LogContents:
             raise UserError("not a session log event (expected a JSON object with an 'event' field)", name, number)
         if not events:
             _check_header(event, name)
+        elif event["event"] in skip:
+            continue
         check_event(event, name, number)
         events.append(cast(Event, event))
         out.lines.append(number)

@@ -29,11 +29,20 @@ class FieldSpec:
 
 
 def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
+    return v.__class__ is int or (isinstance(v, int) and not isinstance(v, bool))
 
 
 def _is_num(v: Any) -> bool:
+    cls = v.__class__        # JSON gives exact floats and ints: those first, without a call (a log has millions)
+    if cls is float:
+        return v - v == 0.0                # false for inf and nan
+    if cls is int:
+        return True
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _num_or_null(v: Any) -> bool:
+    return v is None or _is_num(v)
 
 
 _SCALARS: dict[Any, tuple[Check, str]] = {
@@ -55,6 +64,8 @@ def _check_of(hint: Any) -> tuple[Check, str]:
             n = int(length[0])
             return (lambda v: check(v) and len(v) == n), str(text)
         return check, str(text)
+    if hint == float | None:
+        return _num_or_null, "a number"
     if hint in _SCALARS:
         return _SCALARS[hint]
     if origin in (Union, types.UnionType):
@@ -64,10 +75,10 @@ def _check_of(hint: Any) -> tuple[Check, str]:
         return (lambda v: any(c(v) for c in checks)), " or ".join(named)
     if origin is list:
         item, what = _check_of(args[0])
-        return (lambda v: isinstance(v, list) and all(item(x) for x in v)), "a list of " + what.removeprefix("a ") + "s"
+        return (lambda v: isinstance(v, list) and all(map(item, v))), "a list of " + what.removeprefix("a ") + "s"
     if origin is dict:
         value, what = _check_of(args[1])
-        return (lambda v: isinstance(v, dict) and all(value(x) for x in v.values())), f"a mapping of {what}s"
+        return (lambda v: isinstance(v, dict) and all(map(value, v.values()))), f"a mapping of {what}s"
     if typing.is_typeddict(hint):
         fields = {k: _check_of(h)[0] for k, h in typing.get_type_hints(hint, include_extras=True).items()}
         needed: frozenset[str] = hint.__required_keys__

@@ -93,6 +93,7 @@ def make_app(tmp_path: Path, loopback: bool = True, user: tuple[str, str] | None
     from controller.clinic.web import ClinicConfig
     from controller.model.hand import load_hand
 
+    tmp_path.mkdir(parents=True, exist_ok=True)
     db = open_database(str(tmp_path / "clinic.db"))
     if user is not None:
         users.add_user(db, user[0], user[1], admin=True)
@@ -195,9 +196,10 @@ def synthetic_log(path: Path, patient: str, reps: int, started: str = "2026-01-0
                   reversals: int = 0, rom_hi: float = 60.0, traces: bool = True) -> Path:
     """A session log written with the session's own writer: ``reps`` reps of which ``done`` completed,
     one trace second per rep, ``reversals`` reversal events, a ``session_end`` with ``end`` (None: killed)."""
+    from controller.names import CHANNELS
     from controller.rehab.log import FORMAT, VERSION, SessionLog
 
-    joints = ["index.mcp", "index.pip", "index.dip"]
+    joints = list(CHANNELS)           # a whole-hand exercise, as cpm-fist's reps are
     done = reps if done is None else done
     with SessionLog(path, fsync=False) as log:
         log.write({"event": "session_start", "format": FORMAT, "version": VERSION, "started": started,
@@ -207,7 +209,7 @@ def synthetic_log(path: Path, patient: str, reps: int, started: str = "2026-01-0
                    "planned_reps": reps, "planned_s": reps * 2.0, "timer_s": None,
                    "blocks": [{"index": 0, "name": "cpm", "kind": "cycle", "sets": 1, "reps_per_set": [reps],
                                "cut_by_timer": 0}],
-                   "servos": {"4": "index.mcp", "5": "index.pip", "6": "index.dip"}, "thresholds": {"5": 0.25},
+                   "servos": {str(i + 1): c for i, c in enumerate(CHANNELS)}, "thresholds": {"5": 0.25},
                    "notices": [], "next_rep": 0, "elapsed_s": 0.0, "wall": 1.0})
         t = 0.0
         for i in range(reps):
@@ -223,7 +225,7 @@ def synthetic_log(path: Path, patient: str, reps: int, started: str = "2026-01-0
             rep = {"event": "rep", **where, "completed": i < done, "t_start": t, "t_end": t + 2.0,
                    "rom_fraction": 1.0, "speed_dps": 30.0,
                    "target_deg": {j: [0.0, rom_hi] for j in joints},
-                   "rom_deg": {j: [0.5 + k, rom_hi - 1.0 - k + i * 0.001] for k, j in enumerate(joints)},
+                   "rom_deg": {j: [0.5 + k % 3, rom_hi - 1.0 - k % 3 + i * 0.001] for k, j in enumerate(joints)},
                    "peak_load": {j: 0.12 for j in joints}, "reversals": int(i < reversals), "pauses": 0, "faults": [],
                    "motion_s": 1.5, "hold_s": 0.4, "rest_s": 0.1}
             if i >= done:

@@ -105,3 +105,21 @@ def test_cli_import_and_history(tmp_path):
     broken.write_text("not json\n")
     bad = cli("import", "--db", db, str(broken))
     assert bad.returncode == 1 and "Traceback" not in bad.stderr and f"{broken}:1:" in bad.stderr
+
+
+def test_import_skips_traces_unread_but_checks_every_other_event(tmp_path, db):
+    from controller.rehab.log import read_log
+
+    log = synthetic_log(tmp_path / "a.jsonl", "p", reps=2)
+    lines = log.read_text().splitlines()
+    bad_trace = [ln.replace('"t":[', '"t":["x",', 1) if ln.startswith('{"event":"trace"') else ln for ln in lines]
+    log.write_text("\n".join(bad_trace) + "\n")
+    with pytest.raises(UserError, match="trace event: t must be a list of numbers"):
+        read_log(log)                                   # the report refuses it ...
+    assert [e["event"] for e in read_log(log, skip=frozenset({"trace"})).events].count("trace") == 0
+    assert import_log(db, log).created                  # ... the import has no use for traces
+    inf = tmp_path / "inf.jsonl"
+    inf.write_text("\n".join(ln.replace('"t_end":', '"t_end":Infinity,"x":', 1) if ln.startswith('{"event":"rep",')
+                             else ln for ln in lines) + "\n")
+    with pytest.raises(UserError, match="rep event: t_end must be a number, got inf"):
+        import_log(db, inf)
