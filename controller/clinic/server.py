@@ -114,6 +114,9 @@ def check_exposure(opts: ServeOptions, host: str, db: schema.Database) -> None:
                         f"loopback behind a reverse proxy that terminates TLS (--behind-proxy; docs/clinic.md)")
     if bool(opts.tls_cert) != bool(opts.tls_key):
         raise UserError("give both --tls-cert and --tls-key")
+    if host in ("0.0.0.0", "::") and not opts.names:
+        raise UserError(f"--listen {opts.listen} answers on every address: give the name browsers use with --name HOST "
+                        f"(requests for other names are refused)")
 
 
 def serve(opts: ServeOptions, out: TextIO | None = None) -> int:

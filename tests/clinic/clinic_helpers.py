@@ -77,7 +77,7 @@ def write(folder: Path, name: str, text: str) -> str:
 def needs_web() -> None:
     pytest.importorskip("starlette", reason="the [clinic] extra (starlette) is not installed")
     pytest.importorskip("jinja2", reason="the [clinic] extra (jinja2) is not installed")
-    pytest.importorskip("multipart", reason="the [clinic] extra (python-multipart) is not installed")
+    pytest.importorskip("python_multipart", reason="the [clinic] extra (python-multipart >= 0.0.13) is not installed")
     pytest.importorskip("httpx", reason="httpx (Starlette's test client) is not installed: the [clinic-test] extra")
 
 

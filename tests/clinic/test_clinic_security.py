@@ -150,5 +150,7 @@ def test_off_loopback_the_clinic_needs_users_and_tls_or_a_proxy(tmp_path):
     users.add_user(db, "anna", PASSWORD)
     with pytest.raises(UserError, match="give --tls-cert and --tls-key"):
         check_exposure(opts, "0.0.0.0", db)
-    check_exposure(ServeOptions(db="x", listen="0.0.0.0:8600", behind_proxy=True), "0.0.0.0", db)
+    with pytest.raises(UserError, match="give the name browsers use with --name HOST"):
+        check_exposure(ServeOptions(db="x", listen="0.0.0.0:8600", behind_proxy=True), "0.0.0.0", db)
+    check_exposure(ServeOptions(db="x", listen="0.0.0.0:8600", behind_proxy=True, names=["clinic.example"]), "0.0.0.0", db)
     db.close()
