@@ -212,7 +212,10 @@ class DynamixelBus(SdkBus):
                 failed = self._fail(result if not complete else rd.COMM_RX_CORRUPT, culprit,
                                     f"fast sync read of {length} bytes at {start}{why}", failure, drain=not heard)
                 failed.checked_parts = (buffer, self._fast_read_checked(buffer, ids, length))  # type: ignore[attr-defined]
-                raise failed
+                try:
+                    raise failed
+                finally:   # this frame must not keep its own exception: with the loop's GC off, that
+                    del failed   # cycle (error → traceback → frame → error) would never be freed
             errors = bytes(error for _, error in out)
         if errors.count(0) != n:
             for sid, (_, error) in zip(ids, out, strict=True):

@@ -627,7 +627,7 @@ class RealtimeLoop:
                 if isinstance(again, PortVanished):
                     self._vanish(again)
                     return None
-                err = again
+                err = again.with_traceback(None)   # kept past this block: no cycle through this frame (GC is off)
                 counts.recovered_replies += len(again.partial.keys() - got.keys())
                 got.update(again.partial)
             else:
