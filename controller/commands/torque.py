@@ -1,12 +1,15 @@
 """``handctl torque off|on --port P [--protocol] [--baud] [--ids 1-15 | --hand HAND]``.
 
 ``off`` makes the hand limp: one broadcast write reaches every servo on the line (known or not),
-then every listed (or found) servo is checked one by one. ``on`` holds the servos where they are.
-A servo that does not confirm is named and the exit code is 3.
+then every listed (or found) servo is checked one by one; then what a killed calibration left
+(operating mode, goal current, torque or PWM limit, status return level) is put back as ``play``
+puts it back (controller/play/hygiene.py), one line per change. ``on`` holds the servos where they
+are. A servo that does not confirm is named and the exit code is 3.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 
 from controller.bus import BusError
 from controller.bus.cliargs import add_bus_arguments, parse_bauds
@@ -63,9 +66,32 @@ def run(args: argparse.Namespace) -> int:
         if missing:
             raise BusFault(f"servo {format_ids(missing)} did not answer; torque {args.state} confirmed for "
                            f"{format_ids(present) if present else 'none'}")
-        print(f"torque {args.state}: servo {format_ids(present)} on {args.port}")
+        print(f"torque {args.state}: servo {format_ids(present)} on {args.port}", flush=True)
+        if not on:
+            _restore_settings(bus, present, args.hand)
         return 0
     except BusError as err:
         raise BusFault(f"torque {args.state} stopped: {err}") from None
     finally:
         bus.close()
+
+
+def _restore_settings(bus: SdkBus, ids: list[int], hand: str | None) -> None:
+    """Once limp: every register a calibration changes back where play expects it, one line each
+    (EEPROM only if the hand config allows it)."""
+    from controller.play.hygiene import check_servo_modes
+
+    write_eeprom = True
+    if hand:
+        from controller.formats.yamlio import load_file
+        from controller.play.target import BusSection
+
+        write_eeprom = BusSection.from_hand(load_file(hand), hand).write_eeprom
+
+    def say(line: str) -> None:
+        print(f"handctl: note: {line}", file=sys.stderr)
+
+    try:
+        check_servo_modes(bus, ids, write_eeprom, say=say)
+    except BusError as err:
+        raise BusFault(f"torque off confirmed, but the servos' settings could not be put back: {err}") from None

@@ -1,13 +1,17 @@
 """Servo modes at open: what a hand needs from every servo before a run, put back or refused.
 
-A calibration that was killed (SIGKILL cannot be caught) leaves servos in current-based position
-mode with a reduced goal current, or (Feetech) with a reduced torque limit; a vendor tool may have
-changed the status return level. ``check_servo_modes`` reads every servo's operating mode, its force
-limit and its status return level and restores what the hand expects — position mode, the full
-force limit, replies to every instruction — with torque off for the EEPROM writes and one line per
-change. With ``bus: {write_eeprom: false}`` in the hand config an EEPROM change is refused instead,
-with the fix. ``play``, ``session`` and ``calibrate`` all run it when they open the bus
-(``controller.play.target.target_bus``).
+A calibration that was killed (SIGKILL cannot be caught) leaves servos in current-based (or, for a
+servo without current control, extended) position mode with a reduced force limit: the goal
+current, Feetech's torque limit, or the PWM Limit of a Dynamixel without current control (ORCA's
+XC430 wrist; EEPROM, so kept across power-up); a vendor tool may have changed the status return
+level. Those are every register a calibration writes besides goals and torque (it leaves the
+current limit, the position limits, the drive mode and the return delay alone). ``check_servo_modes``
+reads every servo's operating mode, its force limit and its status return level and restores what
+the hand expects — position mode, the full force limit, replies to every instruction — with torque
+off for the EEPROM writes and one line per change. With ``bus: {write_eeprom: false}`` in the hand
+config an EEPROM change is refused instead, with the fix. ``play``, ``session`` and ``calibrate``
+run it when they open the bus (``controller.play.target.target_bus``), ``handctl torque off`` once
+the servos are limp.
 """
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ from dataclasses import dataclass
 from typing import TypeVar
 
 from controller.bus.base import TRANSIENT_ERRORS, Bus, BusError
+from controller.bus.dynamixel import PWM_FULL
 from controller.bus.serialbus import SdkBus
 from controller.bus.tables import Area, ControlTable, OperatingMode, Reg
 from controller.errors import UserError
@@ -101,6 +106,13 @@ def _differences(bus: SdkBus, sid: int) -> list[ModeFix]:
             out.append(ModeFix(sid, Reg.TORQUE_LIMIT, limit, top, _in_eeprom(table, Reg.TORQUE_LIMIT),
                                f"servo {sid}: torque limit was {limit / 10:g} % (a reduced force limit), set back "
                                f"to its maximum torque ({top / 10:g} %)"))
+    if table.has(Reg.PWM_LIMIT) and not table.has(Reg.GOAL_CURRENT):
+        # no current control (XC430): calibration limits the force by the PWM Limit (EEPROM, kept)
+        pwm = _read(bus, sid, Reg.PWM_LIMIT)
+        if pwm < PWM_FULL:
+            out.append(ModeFix(sid, Reg.PWM_LIMIT, pwm, PWM_FULL, _in_eeprom(table, Reg.PWM_LIMIT),
+                               f"servo {sid}: PWM limit was {pwm} of {PWM_FULL} ({100 * pwm / PWM_FULL:.0f} %, a "
+                               f"reduced force limit), set back to {PWM_FULL} (100 %)"))
     level = getattr(bus, "reply_all_level", None)
     if level is not None and table.has(Reg.STATUS_RETURN_LEVEL):
         found_level = _read(bus, sid, Reg.STATUS_RETURN_LEVEL)
