@@ -6,12 +6,21 @@
 
 The child process is forked (fast start) where the platform allows it, otherwise spawned. Stopping
 sends a stop command, joins the child and, if it hangs, terminates then kills it: no zombies, no
-leaked ptys.
+leaked ptys. An emulator still running when the interpreter exits is stopped the same way.
+
+The child leaves the stop signals to its parent: a terminal hang-up, `timeout` or a service manager
+signals the whole process group (or cgroup), and the parent — a controller ramping its hand to
+rest on this emulator — needs it to keep serving until it stops it. So the child ignores SIGINT,
+SIGHUP and SIGQUIT, and SIGTERM while its parent lives (it ends on SIGTERM once the parent is gone:
+that is its parent-death signal). The parent blocks those signals across the fork, so the child
+never runs a handler it inherited before its own are set.
 """
 from __future__ import annotations
 
+import atexit
 import multiprocessing as mp
 import os
+import signal
 import sys
 import weakref
 from collections.abc import Iterable
@@ -22,13 +31,13 @@ from firmware_sim.yamlfile import SimConfigError
 
 START_TIMEOUT_S = 10.0
 CALL_TIMEOUT_S = 10.0
+# the signals that end a controller's run: its own to handle, never the emulator's
+PARENT_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT})
 
 
 def _die_with_parent(parent_pid: int) -> None:
     """Ask Linux to SIGTERM this process when its parent dies (even by SIGKILL), so a killed
     controller never leaves an emulator serving a pty nobody reads. Elsewhere: best effort only."""
-    import signal
-
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -40,13 +49,23 @@ def _die_with_parent(parent_pid: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _child_main(opts: SimOptions, conn: Any, parent_pid: int | None = None) -> None:
-    """Entry point of the server process."""
-    import signal
+def _leave_signals_to_parent(parent_pid: int | None) -> None:
+    """The child's dispositions (module docstring); the signals arrive blocked from the parent."""
+    def on_term(_signum: int, _frame: object) -> None:
+        if parent_pid is None or os.getppid() != parent_pid:
+            raise SystemExit(0)        # the parent is gone: stop serving (the finally closes the pty)
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent's Ctrl-C is the parent's business
+    for sig in PARENT_SIGNALS - {signal.SIGTERM}:
+        signal.signal(sig, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, on_term)
     if parent_pid is not None:
         _die_with_parent(parent_pid)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, PARENT_SIGNALS)
+
+
+def _child_main(opts: SimOptions, conn: Any, parent_pid: int | None = None) -> None:
+    """Entry point of the server process."""
+    _leave_signals_to_parent(parent_pid)
     from firmware_sim.server import Server
 
     try:
@@ -112,7 +131,11 @@ class Emulator:
         parent, child = ctx.Pipe(duplex=True)
         proc = ctx.Process(target=_child_main, args=(self.options, child, os.getpid()), daemon=True,
                            name="firmware_sim")
-        proc.start()
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, PARENT_SIGNALS)   # until the child's are set
+        try:
+            proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         child.close()
         if not parent.poll(START_TIMEOUT_S):
             proc.kill()
@@ -124,6 +147,7 @@ class Emulator:
             raise EmulatorError(value)
         self._proc, self._conn, self.port = proc, parent, value
         Emulator._running.add(self)
+        _stop_at_exit()
         return self
 
     def stop(self) -> None:
@@ -225,3 +249,21 @@ class Emulator:
 
     def events(self) -> list[str]:
         return self._call("events")
+
+
+_AT_EXIT = False
+
+
+def _stop_at_exit() -> None:
+    """Stop the emulators still running when the interpreter exits, through their pipes. Registered
+    after multiprocessing's own exit handler, so it runs first (that one would only send SIGTERM,
+    which a child ignores while its parent lives, and then wait for it)."""
+    global _AT_EXIT
+    if not _AT_EXIT:
+        _AT_EXIT = True
+        atexit.register(_stop_running)
+
+
+def _stop_running() -> None:
+    for emu in Emulator.running_instances():
+        emu.stop()

@@ -47,3 +47,24 @@ def test_emulator_dies_with_a_killed_parent() -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_the_parents_stop_signals_are_left_to_the_parent() -> None:
+    """A signal to the whole process group (a hang-up, `timeout`, a service manager) reaches the
+    emulator too: it keeps serving, so the parent can ramp its hand to rest on it, then stops it;
+    an interpreter that exits with it still running stops it on the way out."""
+    from firmware_sim import Emulator
+
+    with Emulator(protocol="dynamixel", model="XL330-M288", ids=range(1, 4)) as emu:
+        pid = emu._proc.pid
+        for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGINT):
+            os.kill(pid, sig)
+        time.sleep(0.2)          # a signal is handled at once; give a dying child the time to die
+        assert emu.running and emu.ids() == [1, 2, 3]
+    assert not _alive(pid)
+
+    script = CHILD.replace("time.sleep(60)", "import sys; sys.exit(0)")   # exits with it running
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30)
+    emu_pid = int(done.stdout.split()[0])
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert not _alive(emu_pid)

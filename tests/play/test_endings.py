@@ -491,3 +491,89 @@ def test_unexpected_error_ramps_to_rest_then_raises(tmp_path, break_on_call):
     assert max(abs(a) for a in angles.values()) < 5.0, angles
     s = json.loads(stats.read_text())
     assert s["exit_action"] == "torque_off" and "RuntimeError: a bug in the source" in s["fault"]
+
+
+# -- a signal to the whole process group: a terminal hang-up, `timeout`, a service manager's stop ------
+# The built-in emulator is a child of the command, in its group: it must leave the signal to the
+# command, which ramps to rest on it and then stops it (firmware_sim/emulator.py).
+GROUP_ENDINGS = [(signal.SIGTERM, 143, "terminated"), (signal.SIGHUP, 129, "hung_up")]
+GROUP_IDS = [w for _, _, w in GROUP_ENDINGS]
+
+
+def recorded_past(record: Path, t: float) -> Callable[[], bool]:
+    """The run's --record has a row past motion time ``t`` (the motion is under way)."""
+    def ready() -> bool:
+        try:
+            lines = record.read_text().splitlines()
+        except FileNotFoundError:
+            return False
+        return any(line.split(",", 1)[0].replace(".", "", 1).isdigit() and float(line.split(",", 1)[0]) > t
+                   for line in lines[-3:-1])
+    return ready
+
+
+class StderrWatch:
+    """Reads a command's stderr as it comes, to wait for a line without losing what it said."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.proc, self.seen = proc, bytearray()
+
+    def says(self, text: str) -> Callable[[], bool]:
+        import select
+
+        def ready() -> bool:
+            fd = self.proc.stderr.fileno()
+            while select.select([fd], [], [], 0)[0]:
+                chunk = os.read(fd, 4096)
+                if not chunk:
+                    break
+                self.seen.extend(chunk)
+            return text.encode() in self.seen
+        return ready
+
+    def finish(self) -> tuple[int, str]:
+        code, rest = finish(self.proc)
+        return code, self.seen.decode(errors="replace") + rest
+
+
+def group_ending(proc: subprocess.Popen, sig: int, what: str, ready: Callable[[], bool],
+                 watch: StderrWatch | None = None) -> tuple[int, str]:
+    wait_for(what, proc, ready)
+    os.killpg(proc.pid, sig)
+    code, err = watch.finish() if watch is not None else finish(proc)
+    assert "Traceback" not in err and "port vanished" not in err, err
+    return code, err
+
+
+@pytest.mark.parametrize("sig, code, word", GROUP_ENDINGS, ids=GROUP_IDS)
+def test_play_on_the_built_in_emulator_ends_safely_on_a_signal_to_its_group(tmp_path, sig, code, word):
+    record, stats = tmp_path / "run.csv", tmp_path / "stats.json"
+    proc = cli("play", str(GESTURES / "three.yaml"), "--loop", "0", "--record", str(record), "--stats",
+               str(stats), start_new_session=True)
+    returncode, err = group_ending(proc, sig, "the motion", recorded_past(record, 0.3))
+    assert returncode == code, err
+    assert f"handctl: {word}:" in err and "torque_off" in err, err
+    s = json.loads(stats.read_text())
+    assert s["stop_reason"] == word and s["exit_action"] == "torque_off", s
+
+
+@pytest.mark.parametrize("sig, code, word", GROUP_ENDINGS, ids=GROUP_IDS)
+def test_pose_on_the_built_in_emulator_ends_safely_on_a_signal_to_its_group(sig, code, word):
+    proc = cli("pose", "index.mcp=40", start_new_session=True)
+    watch = StderrWatch(proc)
+    returncode, err = group_ending(proc, sig, "the hold", watch.says("holding the posture"), watch)
+    assert returncode == code, err
+    assert f"handctl: {word}:" in err and "torque_off" in err, err
+
+
+@pytest.mark.parametrize("sig, code, word", GROUP_ENDINGS, ids=GROUP_IDS)
+def test_session_on_the_built_in_emulator_ends_safely_on_a_signal_to_its_group(tmp_path, sig, code, word):
+    script, profile, logs = session_files(tmp_path)
+    proc = cli("session", str(script), "--profile", str(profile), "--log", str(logs), "--no-keys",
+               start_new_session=True)
+    started = lambda: any(e.get("event") == "rep_start" for e in log_events(logs))   # noqa: E731
+    returncode, err = group_ending(proc, sig, "a rep", started)
+    assert returncode == code, err
+    (log_path,) = logs.glob("*.jsonl")
+    log = read_log(log_path)
+    assert log.end is not None and log.end["reason"] == word, log.events[-3:]
