@@ -34,6 +34,16 @@ class Hand:
         return LocalHand.start(hand, port, protocol, rate_hz, calibration, **options)
 
     @staticmethod
+    def handle_signals() -> None:
+        """Install handctl's stop-signal handler now (main thread only; ``Hand.open`` in the main
+        thread does it too): hands opened later from other threads then end safe on SIGINT,
+        SIGTERM, SIGHUP and SIGQUIT as well (docs/live.md, "Signals")."""
+        from controller.live.signals import GUARD
+
+        if not GUARD.install():
+            raise RuntimeError("Hand.handle_signals() must be called from the main thread")
+
+    @staticmethod
     def connect(endpoint: str, name: str = "hand", timeout_s: float = 10.0) -> RemoteHand:
         """A hand that ``handctl serve --name NAME`` drives, reached at a Zenoh ``endpoint``
         (``tcp/127.0.0.1:7447``). Needs the [net] extra."""

@@ -5,7 +5,9 @@ clamp) plays a ``LiveSource``. Startup: the loop reads the hand and ramps from w
 rest pose; ``Hand.open`` returns once the loop runs. Every feedback read becomes a ``HandState``
 (in a helper thread, so callbacks never delay a tick). A fault makes the hand safe in the loop
 thread (ramp to rest or hold, torque off per ``safety:``), then the caller's next call raises the
-``BusFault``. ``close()`` ramps to rest and turns torque off, as ``play`` does on Ctrl-C.
+``BusFault``. ``close()`` ramps to rest and turns torque off, as ``play`` does on Ctrl-C. A stop
+signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) does the same for every open hand before the signal's
+own disposition applies (controller/live/signals.py); so does the interpreter's exit (atexit).
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from controller.errors import BusFault
 from controller.live import checks
 from controller.live.hand import Hand, Motionish, StateCallback
 from controller.live.rt import helper_priority
+from controller.live.signals import GUARD, stop_signals_blocked
 from controller.live.source import LiveSource
 from controller.live.state import HandState
 from controller.play.loop import Feedback, LoopConfig, LoopResult, RealtimeLoop
@@ -77,6 +80,7 @@ class LocalHand(Hand):
         from controller.play.recorder import Recorder
         from controller.play.target import target_bus
 
+        GUARD.install()   # the main thread's handler first: a signal during bring-up ends as before
         if rate_hz is not None:
             rate = checks.number("rate_hz", rate_hz, "Hz")
             if not 0 < rate <= 10_000:
@@ -110,8 +114,10 @@ class LocalHand(Hand):
         return self
 
     def _begin(self) -> None:
-        self._dispatcher.start()
-        self._thread.start()
+        GUARD.register(self)            # from here a stop signal ends this hand safely first
+        with stop_signals_blocked():    # the helper threads never take a stop signal: the main thread does
+            self._dispatcher.start()
+            self._thread.start()
         atexit.register(self._at_exit)
         deadline = time.monotonic() + STARTUP_WAIT_S
         while not self._started.wait(0.01) and self._thread.is_alive() and time.monotonic() < deadline:
@@ -190,7 +196,9 @@ class LocalHand(Hand):
 
     # -- the API --------------------------------------------------------------------------------------
     def _check(self) -> None:
-        """Raise the loop's fault (once it has stopped the hand), or refuse a closed hand."""
+        """Raise the loop's fault (once it has stopped the hand), or refuse a closed hand; during
+        the end a stop signal began, the main thread waits for it (its disposition follows)."""
+        GUARD.wait_if_ending()
         self._raise_error()
         if self._closed or self._closing:
             raise RuntimeError("this hand is closed")
@@ -282,9 +290,20 @@ class LocalHand(Hand):
         }
 
     # -- the end --------------------------------------------------------------------------------------
+    def request_stop(self, reason: str) -> None:
+        """Begin the ramp to rest without waiting (the signal guard's first step)."""
+        self._closing = True
+        self.loop.request_stop(reason)
+
+    def wait_stopped(self, timeout: float) -> bool:
+        """Whether the loop has ended (hand at rest, torque off or held), waiting ``timeout`` at most."""
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
     def close(self, reason: str = "stopped") -> None:
         """Ramp to rest and turn torque off (as ``play`` on Ctrl-C), then release the bus. Raises the
         loop's fault if the caller has not seen it yet."""
+        GUARD.wait_if_ending()
         with self._lock:
             if self._closed:
                 return
@@ -301,6 +320,7 @@ class LocalHand(Hand):
                 return
             self._closed = True
         atexit.unregister(self._at_exit)
+        GUARD.unregister(self)
         if self._dispatcher is not threading.current_thread():   # close() may come from a state callback
             self._dispatcher.join(timeout=2.0)
         self._stack.close()
