@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -39,6 +40,11 @@ COMMANDS: tuple[str, ...] = (
 )
 
 
+# The commands that take SIGINT, SIGTERM, SIGHUP and SIGQUIT themselves (a ramp to rest first).
+HANDLES_STOP_SIGNALS = frozenset({"play", "pose", "session", "calibrate", "teleop", "serve"})
+STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT})
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handctl",
@@ -67,8 +73,22 @@ def fault_line(err: BusFault) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # The stop signals wait, blocked, until a command that moves a hand installs its handlers
+    # (controller/play/ending.py): loading the commands takes a few hundred ms, and a signal then
+    # would kill the command without a word, or be lost if it was ignored at start (nohup); the
+    # threads those imports start (numpy's) inherit the block, so the signals go to the main thread.
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        return _main(argv, mask)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def _main(argv: Sequence[str] | None, mask: set[int]) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "command", None) not in HANDLES_STOP_SIGNALS:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return EXIT_USAGE

@@ -109,22 +109,36 @@ class SignalEndings:
         self._listener: Callable[[Ending], None] | None = None
         self._old: dict[int, Callable[[int, FrameType | None], Any] | int | None] = {}
         self._tty_fds: tuple[int, ...] = ()
+        self._mask: set[int] = set()      # the thread's signal mask before install
 
     # -- installing ----------------------------------------------------------------------------
     def install(self) -> None:
+        """The handlers, installed with the signals blocked (none comes half-way); then unblocked.
+        A signal that came since the command started (``controller/cli.py`` blocks them until
+        here) is only recorded here; ``run_command`` ends on it first thing (``check``)."""
         if threading.current_thread() is not threading.main_thread():
             return   # signals are the main thread's; a helper thread's run leaves them alone
         # which of stdout/stderr is a terminal, asked now: a hung-up tty no longer says it is one
         self._tty_fds = tuple(fd for fd in (1, 2) if _isatty(fd))
+        self._mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
         for sig in sorted(STOP_SIGNALS):
             self._old[sig] = signal.signal(sig, self._handle)
         self.installed = True
+        saved, self._mode = self._mode, _Mode.QUIET
+        try:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+        finally:
+            self._mode = saved
 
     def restore(self) -> None:
+        if not self.installed:
+            return
+        signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
         for sig, old in self._old.items():
             signal.signal(sig, old)
         self._old.clear()
         self.installed = False
+        signal.pthread_sigmask(signal.SIG_SETMASK, self._mask)
 
     # -- what a signal does --------------------------------------------------------------------
     def _handle(self, signum: int, frame: FrameType | None) -> None:
@@ -216,6 +230,7 @@ def run_command(body: Callable[[SignalEndings], int], stream: TextIO, nothing_mo
     fault propagates to the CLI (exit 3), a user error too (exit 1)."""
     with signal_endings() as endings:
         try:
+            endings.check()    # a signal that came while the command was starting
             return body(endings)
         except Stopped as stop:
             print(f"handctl: {before_motion(stop.ending)}{nothing_moved}", file=stream)

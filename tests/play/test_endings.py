@@ -577,3 +577,46 @@ def test_session_on_the_built_in_emulator_ends_safely_on_a_signal_to_its_group(t
     (log_path,) = logs.glob("*.jsonl")
     log = read_log(log_path)
     assert log.end is not None and log.end["reason"] == word, log.events[-3:]
+
+
+# -- a signal while the command is still starting (imports, loading): never lost, never silent --------
+def _signal_sets(pid: int) -> dict[str, int]:
+    """The process's blocked, caught and ignored signal sets (/proc/PID/status), as bit masks."""
+    out = {}
+    with open(f"/proc/{pid}/status") as fh:
+        for line in fh:
+            key, _, value = line.partition(":")
+            if key in ("SigBlk", "SigCgt", "SigIgn"):
+                out[key] = int(value.strip(), 16)
+    return out
+
+
+def starting(proc: subprocess.Popen, sig: int) -> Callable[[], bool]:
+    """handctl has begun (its stop signals blocked) and has no handler yet: the start-up window."""
+    bit = 1 << (sig - 1)
+
+    def ready() -> bool:
+        try:
+            sets = _signal_sets(proc.pid)
+        except OSError:
+            return False
+        return bool(sets["SigBlk"] & bit) and not sets["SigCgt"] & bit
+    return ready
+
+
+@pytest.mark.parametrize("ignored", [False, True], ids=["default", "ignored-at-start"])
+def test_a_signal_while_the_command_starts_ends_it_before_anything_moves(ignored):
+    """Before its handlers exist a signal used to kill the command without a word (exit -1), or,
+    when the signal was ignored at start (nohup, a supervisor that ignores hang-ups), be lost:
+    the run then went on. It waits (blocked) for the handlers instead and ends the command."""
+    def ignore_hang_ups() -> None:
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+    proc = cli("play", str(GESTURES / "three.yaml"), "--loop", "0", preexec_fn=ignore_hang_ups if ignored else None)
+    try:
+        wait_for("the start", proc, starting(proc, signal.SIGHUP))
+        proc.send_signal(signal.SIGHUP)
+    finally:
+        returncode, err = finish(proc)
+    assert returncode == 129, err
+    assert "handctl: hung_up before the motion began; no servo was moved" in err and "Traceback" not in err, err
