@@ -241,16 +241,16 @@ class _Job:
             return ManualCalibrator(bus, setup.mapping, lo, hi, self.reporter).run(self.ids)
         if self.linear is not None:   # ORCA's routine; the same endings as below
             linear_cal = LinearCalibrator(bus, setup.mapping, self.reporter, check_stop=endings.check)
+            endings.settle()    # before it is the calibrator to read back: a signal from here waits for its pauses
             self.calibrator = linear_cal
-            endings.settle()
             outcomes = linear_cal.run_groups(self.linear, LinearOptions(current_ma=self.args.current))
             endings.check()
             return outcomes
         # a stop signal is taken at the calibrator's next pause; its finally puts every servo
         # back (limp, position mode, full force) with the signals blocked, then reads them back
         auto = AutoCalibrator(bus, setup.mapping, lo, hi, self.reporter, self.options, check_stop=endings.check)
-        self.calibrator = auto
         endings.settle()
+        self.calibrator = auto
         outcomes = auto.run(self.ids)
         endings.check()   # a signal during the restore: the measurement is not written either
         return outcomes
