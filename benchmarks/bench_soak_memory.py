@@ -2,8 +2,10 @@
 
 Issue 26's target: 10 minutes at 300 Hz on the built-in emulator with lost and corrupt replies
 grow the play process by < 5 MB. The run is the real command in its own process; its resident
-memory (VmRSS) is sampled every second, and the growth is taken from the end of a warm-up (the
-first ``--warmup`` seconds: imports, caches, the SDK's buffers) to the end of the motion. The clean
+memory (VmRSS) is sampled every second, and the growth is the highest sample after a warm-up (the
+first ``--warmup`` seconds: imports, caches, the SDK's buffers) less the sample at its end: the
+peak, because the loop turns the garbage collector back on at the end, which frees what only it
+could free (memory held in reference cycles) and hides a leak from the last sample. The clean
 run, one after the other in the same session, is the baseline. The play's own ``--stats`` give
 the bus errors, so the growth per error is printed too.
 
@@ -73,9 +75,9 @@ def soak(seconds: float, rate: float, faults: str | None, warmup: float) -> dict
     out["rss_start_mb"] = after[0] / 1024 if after else math.nan
     out["rss_end_mb"] = after[-1] / 1024 if after else math.nan
     out["rss_peak_mb"] = max(after) / 1024 if after else math.nan
-    out["growth_mb"] = out["rss_end_mb"] - out["rss_start_mb"]
+    out["growth_mb"] = out["rss_peak_mb"] - out["rss_start_mb"]
     half = [kb for t, kb in samples if t >= (warmup + (samples[-1][0] if samples else 0)) / 2]
-    out["second_half_mb"] = (half[-1] - half[0]) / 1024 if len(half) > 1 else math.nan
+    out["second_half_mb"] = (max(half) - half[0]) / 1024 if len(half) > 1 else math.nan
     return out
 
 

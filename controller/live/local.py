@@ -57,6 +57,7 @@ class LocalHand(Hand):
         self._raised = False
         self._closing = False
         self._closed = False
+        self._closed_by = "close()"        # what closed it, for the refusal after
         self._lock = threading.Lock()
         self._started = threading.Event()
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
@@ -201,7 +202,7 @@ class LocalHand(Hand):
         GUARD.wait_if_ending()
         self._raise_error()
         if self._closed or self._closing:
-            raise RuntimeError("this hand is closed")
+            raise RuntimeError(f"this hand is closed ({self._closed_by})")
 
     def _raise_error(self) -> None:
         err = self._error
@@ -292,6 +293,7 @@ class LocalHand(Hand):
     # -- the end --------------------------------------------------------------------------------------
     def request_stop(self, reason: str) -> None:
         """Begin the ramp to rest without waiting (the signal guard's first step)."""
+        self._closed_by = f"{reason} by a signal"
         self._closing = True
         self.loop.request_stop(reason)
 
