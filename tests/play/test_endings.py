@@ -579,6 +579,17 @@ def test_session_on_the_built_in_emulator_ends_safely_on_a_signal_to_its_group(t
     assert log.end is not None and log.end["reason"] == word, log.events[-3:]
 
 
+@pytest.mark.parametrize("sig, code, word", GROUP_ENDINGS, ids=GROUP_IDS)
+def test_calibrate_on_the_built_in_emulator_restores_on_a_signal_to_its_group(tmp_path, sig, code, word):
+    out = tmp_path / "cal.yaml"
+    proc = cli("calibrate", "--out", str(out), "--ids", "6", "--yes", "--speed", "100", start_new_session=True)
+    watch = StderrWatch(proc)
+    returncode, err = group_ending(proc, sig, "the reel-in", watch.says("reeling in"), watch)
+    assert returncode == code, err
+    assert f"handctl: {word}; every servo limp and back in position mode, nothing written" in err, err
+    assert not out.exists()
+
+
 # -- a signal while the command is still starting (imports, loading): never lost, never silent --------
 def _signal_sets(pid: int) -> dict[str, int]:
     """The process's blocked, caught and ignored signal sets (/proc/PID/status), as bit masks."""
