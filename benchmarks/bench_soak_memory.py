@@ -84,7 +84,8 @@ def soak(seconds: float, rate: float, faults: str | None, warmup: float) -> dict
 def row(name: str, s: dict[str, Any]) -> str:
     errors = int(s.get("bus_errors", 0))
     per = f"{1024 * 1024 * s['growth_mb'] / errors:8.0f}" if errors else f"{'-':>8}"
-    return (f"{name:<6} {s.get('duration_s', math.nan):8.1f} {errors:7d} {s['rss_start_mb']:9.1f} "
+    return (f"{name:<6} {s.get('duration_s', math.nan):8.1f} {s.get('achieved_hz', math.nan):6.0f} "
+            f"{errors:7d} {s['rss_start_mb']:9.1f} "
             f"{s['rss_end_mb']:8.1f} {s['rss_peak_mb']:8.1f} {s['growth_mb']:8.2f} {s['second_half_mb']:8.2f} {per}")
 
 
@@ -101,10 +102,13 @@ def main() -> int:
     runs = [("lossy", soak(args.seconds, args.rate, args.faults, args.warmup))]
     if not args.no_baseline:
         runs.append(("clean", soak(args.seconds, args.rate, None, args.warmup)))
-    print(f"{'line':<6} {'time s':>8} {'errors':>7} {'RSS0 MB':>9} {'end MB':>8} {'peak MB':>8} "
+    print(f"{'line':<6} {'time s':>8} {'Hz':>6} {'errors':>7} {'RSS0 MB':>9} {'end MB':>8} {'peak MB':>8} "
           f"{'grow MB':>8} {'2nd half':>8} {'B/error':>8}")
     for name, s in runs:
         print(row(name, s))
+    for name, s in runs:   # what any run keeps per tick for its stats: start, lateness, work (8 B each)
+        print(f"{name}: the per-tick timings of its {int(s.get('ticks', 0))} ticks take "
+              f"{3 * 8 * int(s.get('ticks', 0)) / 1e6:.1f} MB (kept for the stats' percentiles)")
     lossy = runs[0][1]
     ok = lossy["growth_mb"] < TARGET_MB and lossy.get("bus_errors", 0) > 0 and lossy["exit_code"] == 0
     print(f"target (lossy: growth < {TARGET_MB:g} MB over the run, errors counted, exit 0): "
