@@ -86,10 +86,9 @@ def _restore_settings(bus: SdkBus, ids: list[int], hand: str | None) -> None:
 
     write_eeprom = True
     if hand:
-        from controller.formats.yamlio import load_file
-        from controller.play.target import BusSection
+        from controller.config.handconfig import load_hand_config
 
-        write_eeprom = BusSection.from_hand(load_file(hand), hand).write_eeprom
+        write_eeprom = load_hand_config(hand).bus.write_eeprom
 
     def say(line: str) -> None:
         print(f"handctl: note: {line}", file=sys.stderr)
