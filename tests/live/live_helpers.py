@@ -20,8 +20,12 @@ needs_zenoh = pytest.mark.skipif(importlib.util.find_spec("zenoh") is None,
                                  reason="eclipse-zenoh (the [net] extra) is not installed")
 
 
-def sdk_torque(port: str, ids: Sequence[int] = IDS) -> dict[int, int | None]:
-    """Torque Enable of each servo, read through dynamixel-sdk (None: no reply)."""
+def sdk_torque(port: str, ids: Sequence[int] = IDS, asks: int = 5) -> dict[int, int | None]:
+    """Torque Enable of each servo, read through dynamixel-sdk (None: no reply to any of ``asks``).
+
+    The SDK waits about 34 ms for a reply, a real servo's latency; on a loaded machine the emulator's
+    process can be scheduled later than that, so a read that got no reply is asked again (a reply's
+    value is never assumed)."""
     from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler
 
     ph = PortHandler(port)
@@ -30,8 +34,12 @@ def sdk_torque(port: str, ids: Sequence[int] = IDS) -> dict[int, int | None]:
         pk = PacketHandler(2.0)
         out: dict[int, int | None] = {}
         for sid in ids:
-            value, comm, _ = pk.read1ByteTxRx(ph, sid, TORQUE_ENABLE)
-            out[sid] = value if comm == COMM_SUCCESS else None
+            out[sid] = None
+            for _ in range(asks):
+                value, comm, _ = pk.read1ByteTxRx(ph, sid, TORQUE_ENABLE)
+                if comm == COMM_SUCCESS:
+                    out[sid] = value
+                    break
         return out
     finally:
         ph.closePort()
