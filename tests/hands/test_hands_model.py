@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from floats import THETA_TOL_DEG, U_TOL, assert_close
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -78,7 +79,7 @@ def test_mixed_kinematics_tick_and_vector_paths_agree_and_invert(u: list[float])
     kin = hand.kinematics
     tick = kin.theta_deg_tick(u)
     vec = kin.theta_deg(np.array([u]))[0]
-    assert list(vec) == tick
+    assert_close(vec, tick, THETA_TOL_DEG, "θ vectorized vs tick")   # numpy's SIMD asin vs libm's
     back = kin.u_from_theta_tick(tick)
     again = kin.theta_deg_tick(back)
     for i, c in enumerate(hand.channels):
@@ -86,7 +87,7 @@ def test_mixed_kinematics_tick_and_vector_paths_agree_and_invert(u: list[float])
             assert again[i] == pytest.approx(tick[i], abs=1e-9)
             if tick[i] != hand.joints[c].neutral_deg:
                 assert back[i] == pytest.approx(u[i], abs=1e-12)
-    assert list(kin.u_from_theta(np.array([tick]))[0]) == back
+    assert_close(kin.u_from_theta(np.array([tick]))[0], back, U_TOL, "u vectorized vs tick")  # SIMD tan vs libm
 
 
 def test_passive_joint_follows_its_rule_and_a_written_track_is_ignored() -> None:

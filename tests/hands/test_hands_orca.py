@@ -174,6 +174,7 @@ def test_the_tick_paths_goals_are_each_servos_own_arithmetic(tmp_path: Path, rou
     def check(theta: list[float]) -> None:
         floats = mapping.goal_ticks_float(theta)
         goals = mapping.goal_ticks(theta)
+        # exact: the same Python + − × ÷ in the same order (negating a factor is exact), on any CPU
         assert goals == [int(x) if tr else round(x) for x, tr in zip(floats, truncates, strict=True)]
         clamped, moved = mapping.clamp(goals)
         outside = [not lo <= g <= hi for g, lo, hi in zip(goals, mapping.min_ticks, mapping.max_ticks, strict=True)]

@@ -28,7 +28,7 @@ def test_other_sections_are_kept_raw(hand):
 
 def test_open_hand_is_zero_degrees_and_feasible(hand):
     theta = hand.kinematics.theta_deg(hand.u0)
-    assert np.array_equal(theta, np.zeros(len(CHANNELS)))
+    assert np.array_equal(theta, np.zeros(len(CHANNELS)))   # exact on any CPU: asin(sqrt(0)) = 0
     out, active = hand.constraints.apply_tick([0.0] * len(CHANNELS))
     assert out == [0.0] * len(CHANNELS) and active == ()
 

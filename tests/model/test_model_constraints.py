@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from floats import THETA_TOL_DEG, assert_close, tied_rows
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -116,10 +117,20 @@ def test_deterministic_idempotent_and_paths_agree(case):
     assert np.array_equal(out, out2) and np.array_equal(active, active2)
     again, _ = cons.apply(out)
     assert np.allclose(again, out, rtol=0, atol=1e-11)
-    for i, row in enumerate(postures):
-        tick, names = cons.apply_tick(list(row))
-        assert tick == list(out[i])                     # the tick path is the same arithmetic
-        assert names == tuple(cons.names[k] for k in np.nonzero(active[i])[0])
+    assert_tick_path_agrees(cons, postures, out, active)
+
+
+def assert_tick_path_agrees(cons: Constraints, postures: np.ndarray, out: np.ndarray, active: np.ndarray) -> None:
+    """apply_tick row by row gives apply's postures to rounding (the same arithmetic, but np.interp may
+    fuse a multiply-add where Python does not: tests/floats.py) and its active names but at a tie."""
+    ticks = [cons.apply_tick(list(row)) for row in postures]
+    tick_out = np.array([t for t, _ in ticks])
+    assert_close(tick_out, out, THETA_TOL_DEG, "apply_tick vs apply")
+    tied = tied_rows(postures, out, cons.theta_min, cons.theta_max)
+    tied |= tied_rows(postures, tick_out, cons.theta_min, cons.theta_max)
+    for i, (_, names) in enumerate(ticks):
+        if not tied[i]:
+            assert names == tuple(cons.names[k] for k in np.nonzero(active[i])[0])
 
 
 @PROPS
@@ -281,7 +292,8 @@ def test_drag_moves_the_neighbour_instead_of_blocking():
     assert out_d[CI["index.mcp"]] == 90.0 and out_d[CI["middle.mcp"]] == pytest.approx(20.0)
     assert active_b == active_d == ("index.mcp<=f(middle.mcp)",)
     vec, act = drag.apply(np.array([theta]))
-    assert list(vec[0]) == out_d and act[0, drag.index_of("index.mcp<=f(middle.mcp)")]
+    assert_close(vec[0], out_d, THETA_TOL_DEG, "apply vs apply_tick")
+    assert act[0, drag.index_of("index.mcp<=f(middle.mcp)")]
     theta[CI["index.mcp"]] = 50.0                       # feasible: nothing is dragged
     assert drag.apply_tick(theta) == (theta, ())
 
@@ -366,9 +378,9 @@ def test_all_properties_deep(case, scale, rnd):
     """Every property at once over many more random hands (run with -m slow)."""
     cons, postures = case
     out, active = cons.apply(postures)
-    for i, row in enumerate(out):
+    assert_tick_path_agrees(cons, postures, out, active)
+    for row in out:
         assert cons.violations(row, tol=1e-9) == []
-        assert cons.apply_tick(list(postures[i])) == (list(row), tuple(cons.names[k] for k in np.nonzero(active[i])[0]))
         if not cons.violations(row, tol=0.0):
             assert cons.apply_tick(list(row)) == (list(row), ())
     assert np.allclose(cons.apply(out)[0], out, rtol=0, atol=1e-11)

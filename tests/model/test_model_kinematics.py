@@ -6,6 +6,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from floats import THETA_TOL_DEG, U_TOL, assert_close
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -77,6 +78,7 @@ def test_check_values(hand):
     assert round(theta[PIP], 2) == 76.15
     u[MCP] = 17 / 22
     assert round(k.theta_deg(u)[MCP], 2) == 73.88
+    # exact: u = 1 selects θ_max, u = 0 gives 1·θ_min, u0 gives asin(0) = 0 and 0° gives u0 (tan(0) = 0)
     assert np.array_equal(k.theta_deg(np.ones(15)), hand.theta_max_deg)
     assert k.theta_deg_tick([1.0] * 15) == list(hand.theta_max_deg)
     assert np.all(k.u_from_theta(hand.theta_max_deg) <= 1.0)
@@ -125,7 +127,7 @@ def test_vectorized_accepts_any_leading_shape(hand):
     u = np.random.default_rng(3).uniform(0, 1, size=(4, 5, 15))
     theta = hand.kinematics.theta_deg(u)
     assert theta.shape == u.shape
-    assert np.allclose(theta[2, 3], hand.kinematics.theta_deg(u[2, 3]), rtol=0, atol=0)
+    assert_close(theta[2, 3], hand.kinematics.theta_deg(u[2, 3]), THETA_TOL_DEG, "one row vs a block")  # SIMD tails
     assert np.allclose(hand.kinematics.u_from_theta(theta), u, rtol=0, atol=1e-12)
 
 
@@ -165,9 +167,9 @@ def test_inverse_is_exact_on_random_hands(kin, u):
 def test_tick_path_equals_vectorized(kin, u):
     vec = kin.theta_deg(np.array(u))
     tick = kin.theta_deg_tick(u)
-    assert np.allclose(tick, vec, rtol=1e-15, atol=1e-13)            # numpy's SIMD asin vs libm: ≤ 1 ulp
+    assert_close(tick, vec, THETA_TOL_DEG, "θ tick vs vectorized")      # numpy's SIMD asin vs libm
     theta = list(vec)
-    assert np.allclose(kin.u_from_theta_tick(theta), kin.u_from_theta(vec), rtol=0, atol=1e-15)
+    assert_close(kin.u_from_theta_tick(theta), kin.u_from_theta(vec), U_TOL, "u tick vs vectorized")  # tan
 
 
 @settings(max_examples=40, deadline=None)
@@ -258,7 +260,7 @@ def test_inverse_is_exact_on_random_loaded_hands(text, u):
         else:
             assert back[i] == pytest.approx(u[i], abs=1e-9)
         assert spec.min_deg <= theta[i] <= spec.max_deg
-    assert np.allclose(kin.theta_deg_tick(u), theta, rtol=1e-15, atol=1e-13)
+    assert_close(kin.theta_deg_tick(u), theta, THETA_TOL_DEG, "θ tick vs vectorized")
     # the mcp's tendon runs from the palm ligament (a = s) to the first bone (b = Mm)
     finger = hand.fingers["index"]
     mcp = hand.joints["index.mcp"]

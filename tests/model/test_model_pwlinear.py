@@ -1,9 +1,11 @@
-"""Piecewise-linear coupling tables: scalar and vectorized evaluation agree bit for bit; the helpers
-the validator relies on (extremes, slopes, monotonicity, inverse) are right."""
+"""Piecewise-linear coupling tables: scalar and vectorized evaluation agree (to rounding: np.interp is
+compiled code a compiler may fuse into multiply-adds, Python's arithmetic never is); the helpers the
+validator relies on (extremes, slopes, monotonicity, inverse) are right."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from floats import THETA_TOL_DEG, assert_close
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
@@ -22,9 +24,10 @@ def tables(draw):
 
 @settings(max_examples=200, deadline=None)
 @given(tables(), st.lists(st.floats(-600, 600), min_size=1, max_size=50))
-def test_scalar_and_vectorized_agree_exactly(table, xs):
+def test_scalar_and_vectorized_agree(table, xs):
     many = table.many(np.array(xs))
-    assert [table(x) for x in xs] == list(many)
+    # |y| <= 500 here, like the degrees these tables hold: a fused multiply-add moves the last bit only
+    assert_close([table(x) for x in xs], many, THETA_TOL_DEG, "table(x) vs table.many")
     for x in table.xs:                                  # at the knots the table returns the knot value
         assert table(x) == table.ys[table.xs.index(x)]
 

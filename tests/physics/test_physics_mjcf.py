@@ -98,6 +98,7 @@ def test_menagerie_style_default_classes_and_no_side_prefix(tmp_path):
 def test_controller_and_emulator_describe_the_same_model(hand):
     for side in Side:
         from_controller = build_mjcf(describe_setup(load_play_setup(hand), side))
+        # text equality is CPU-independent: both sides use Python's + − × ÷ only (tests/floats.py)
         assert from_controller == build_mjcf(describe(load_hand_sim(hand), side))
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from floats import assert_ticks_agree
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from play_fakes import HAND, shipped_mapping
@@ -65,7 +66,7 @@ def test_folded_tick_path_equals_composition_and_inverts(specs_cal, theta):
     composed = m.ticks.forward(m.pulley.forward(m.routing.forward(theta)))
     folded = m.goal_ticks_float(theta)
     assert all(math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-7) for a, b in zip(composed, folded, strict=False))
-    assert m.goal_ticks(theta) == [round(x) for x in folded]
+    assert_ticks_agree(m.goal_ticks(theta), folded)     # goal_ticks sums in its own order: ±1 only at a .5
     back = m.theta_from_ticks(folded)
     assert all(math.isclose(a, b, abs_tol=1e-7) for a, b in zip(theta, back, strict=False))
 

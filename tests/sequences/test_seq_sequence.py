@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from floats import assert_active_agree, tied_rows
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -60,10 +61,13 @@ def test_the_pose_pipeline_gives_back_exactly_the_planned_angles(tmp_path, hand)
     m = load_motion(write(tmp_path, "sequence: [ten, five, nine, asl/e]\n"), hand)
     pose = Pose(hand, m.given)
     ts = np.linspace(0.0, m.duration, 500)
-    theta, active = pose.theta_deg_many(m.sample_many(ts))
+    u = m.sample_many(ts)
+    theta, active = pose.theta_deg_many(u)
     # exact but for u's float resolution near the open hand, where θ grows like sqrt(u − u0)
     assert theta == pytest.approx(m.theta_many(ts), abs=1e-5)
-    assert not active.any()                                   # nothing for the constraints to correct
+    # nothing for the constraints to correct: a planned angle on a bound may come back an ulp beyond it
+    tied = tied_rows(pose.desired_many(u), theta, hand.theta_min_deg, hand.theta_max_deg)
+    assert_active_agree(active, np.zeros_like(active), tied, "constraints acted on the planned angles")
 
 
 def test_steps_override_hold_and_transition_and_can_play_a_gestures_own_curves(tmp_path, hand, root) -> None:

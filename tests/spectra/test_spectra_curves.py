@@ -48,6 +48,7 @@ def test_scalar_and_vectorized_paths_agree(seg: curves.Segment) -> None:
 @settings(max_examples=300, deadline=None)
 @given(endpoint_segments)
 def test_endpoint_forms_start_and_end_exactly_on_the_written_values(seg: curves.EndpointSegment) -> None:
+    # exact by construction: w(0) = 0 and w(1) = 1 (x/x of one kernel's value, exp(0), 1**p), not by luck
     assert seg.at(0.0) == seg.a
     if not isinstance(seg, (curves.SineTo, curves.CosineTo)):
         assert seg.at(seg.duration) == seg.b

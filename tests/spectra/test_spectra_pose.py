@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from floats import tied_rows
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -51,10 +52,14 @@ def test_tick_and_vectorized_agree_and_the_output_is_feasible(hand, rows, given_
     pose = Pose(hand, given_channels)
     U = np.array(rows)
     theta, active = pose.theta_deg_many(U)
+    # the paths' θ* differ by numpy's SIMD asin vs libm's: a constraint flag may differ only at a tie
+    lo, hi = hand.theta_min_deg, hand.theta_max_deg
+    tied = tied_rows(pose.desired_many(U), theta, lo, hi)
     for k, u in enumerate(rows):
         tick, names = pose.theta_deg_tick(list(u))
         assert np.max(np.abs(np.array(tick) - theta[k])) <= 1e-9
-        assert set(names) == set(pose.active_names(active[k]))
+        if not (tied[k] or tied_rows(pose.desired_tick(list(u)), tick, lo, hi)[0]):
+            assert set(names) == set(pose.active_names(active[k]))
         assert hand.constraints.violations(tick) == []
         for f in pose.ruled_fingers:
             assert tick[I[f"{f}.dip"]] == pytest.approx(DIP_RATIO * tick[I[f"{f}.pip"]], abs=1e-9)
