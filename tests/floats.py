@@ -68,17 +68,19 @@ def tied_rows(theta_desired: np.ndarray, theta: np.ndarray, lo: Sequence[float],
               tol: float = THETA_TOL_DEG) -> np.ndarray:
     """Postures (rows) where a constraint's on/off decision is a tie within ``tol`` degrees.
 
-    A constraint flag compares θ* with a bound and θ with θ*; rounding can flip it only where one of
-    them is that close: θ* next to a static limit, or θ moved off θ* by no more than ``tol``. θ* exactly
-    on a limit is no tie (u = 0 or 1 selects it, in every path); a path that lands an ulp beside it is
-    one, so compare with the ties of both paths (``tied_rows(one) | tied_rows(other)``).
+    A constraint flag compares θ* and θ with a limit and θ with θ*; rounding can flip it only where one
+    of them is that close: θ* or θ next to a static limit (θ held by a coupling whose bound there is the
+    limit itself), or θ moved off θ* by no more than ``tol``. Exactly on a limit is no tie (u = 0 or 1
+    and the clamp select it, in every path); a path that lands an ulp beside it is one, so compare with
+    the ties of both paths (``tied_rows(one) | tied_rows(other)``).
     """
     want, got = np.atleast_2d(theta_desired), np.atleast_2d(theta)
     moved = np.abs(got - want)
     tie = np.any((moved > 0.0) & (moved <= tol), axis=1)
-    for limit in (lo, hi):
-        off = np.abs(want - np.asarray(limit))
-        tie |= np.any((off > 0.0) & (off <= tol), axis=1)
+    for angles in (want, got):
+        for limit in (lo, hi):
+            off = np.abs(angles - np.asarray(limit))
+            tie |= np.any((off > 0.0) & (off <= tol), axis=1)
     return tie
 
 
