@@ -5,10 +5,16 @@ messages Zenoh delivers never compete with it for the GIL; this process checks t
 the state (controller/live/server.py; docs/live.md). Endings as
 `play` (controller/play/ending.py): SIGINT/SIGTERM/SIGHUP/SIGQUIT ramp to rest and turn torque
 off, then exit 130/143/129/131; a fault exits 3 once the hand is safe.
+
+The Zenoh session opens before any servo moves, so a bad endpoint, a port in use or a TLS mistake
+is one line and exit 1 with the hand untouched. An endpoint beyond loopback needs authentication
+(--users or --mtls) and encryption (tls/), or --insecure (warned at start and in info).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from typing import Any
 
@@ -25,7 +31,8 @@ and query handctl/NAME/info. Without --port the built-in emulator plays. Needs t
 EPILOG = """\
 examples:
   handctl serve --name h1 --listen tcp/127.0.0.1:7447                  # the built-in emulator
-  handctl serve --name left --port /dev/ttyUSB0 --listen tcp/0.0.0.0:7447
+  handctl serve --name left --port /dev/ttyUSB0 --listen tls/0.0.0.0:7447 \
+      --tls-ca ca.pem --tls-cert server.pem --tls-key server.key --mtls  # two machines (docs/live.md)
   python -c 'from controller import Hand; h = Hand.connect("tcp/127.0.0.1:7447", name="h1")'
 exit codes: 0 done, 1 bad input, 2 usage, 3 bus/servo fault, 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP,
 131 SIGQUIT; every signal ramps to rest and turns torque off first"""
@@ -48,6 +55,20 @@ def register(subparsers: Any) -> None:
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to (repeatable)")
     p.add_argument("--scout", action="store_true", help="turn multicast scouting on (off by default)")
+    p.add_argument("--gestures", action="append", default=[], metavar="DIR",
+                   help="a directory of gesture files cmd/play may name, beside the project's library (repeatable)")
+    sec = p.add_argument_group("security (docs/live.md, 'Security')")
+    sec.add_argument("--tls-cert", metavar="FILE.pem", help="this server's TLS certificate (for tls/ endpoints)")
+    sec.add_argument("--tls-key", metavar="FILE.key", help="its private key")
+    sec.add_argument("--tls-ca", metavar="FILE.pem", help="the CA certificate that checks clients (--mtls) and routers")
+    sec.add_argument("--mtls", action="store_true", help="only clients with a certificate the CA signed get in")
+    sec.add_argument("--users", metavar="FILE", help="user:password lines; only those users get in")
+    sec.add_argument("--user", help="with --connect: the user this server logs in as")
+    sec.add_argument("--password-file", metavar="FILE", help="with --user: a file whose first line is the password")
+    sec.add_argument("--zenoh-config", metavar="FILE.json5",
+                     help="a Zenoh config file under handctl's settings (its access_control, if enabled, is kept)")
+    sec.add_argument("--insecure", action="store_true",
+                     help="allow an endpoint beyond loopback without authentication and encryption (warned)")
     p.add_argument("--state-hz", type=float, default=50.0, help="state publishing rate (default 50)")
     p.add_argument("--watchdog", type=float, default=0.5, metavar="S",
                    help="no command for S seconds: hold, then ramp to rest (default 0.5; 0 = off)")
@@ -66,7 +87,8 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _check_flags(args: argparse.Namespace) -> None:
+def _check_flags(args: argparse.Namespace) -> Any:
+    """Every flag checked before anything starts; returns the ``Security`` settings."""
     from controller.live import wire
     from controller.live.net import check_endpoint
 
@@ -92,37 +114,85 @@ def _check_flags(args: argparse.Namespace) -> None:
     if not args.listen and not args.connect:
         raise UserError("serve needs --listen ENDPOINT or --connect ENDPOINT (e.g. --listen tcp/127.0.0.1:7447); "
                         "multicast scouting alone is not enough to be found reliably")
+    for d in args.gestures:
+        if not os.path.isdir(d):
+            raise UserError(f"--gestures {d}: not a directory")
+    security = _security(args)
     from controller.formats.safe_write import Overwrite, check_destination
 
     for flag, path in (("--record", args.record), ("--stats", args.stats)):
         if path:
             check_destination(path, Overwrite.REFUSE, args.force, flag)
+    return security
+
+
+def _security(args: argparse.Namespace) -> Any:
+    from controller.live.security import Security, check, exposure
+
+    password = None
+    if args.password_file is not None:
+        try:
+            with open(args.password_file, encoding="utf-8") as fh:
+                password = fh.readline().rstrip("\r\n")
+        except OSError as err:
+            raise UserError(f"--password-file {args.password_file}: {err.strerror or err}") from None
+    sec = Security(tls_ca=args.tls_ca, tls_cert=args.tls_cert, tls_key=args.tls_key, mtls=args.mtls,
+                   user=args.user, password=password, users_file=args.users, config_file=args.zenoh_config,
+                   insecure=args.insecure)
+    try:
+        check(sec, args.listen, args.connect, serving=True)
+    except ValueError as err:
+        raise UserError(str(err)) from None
+    open_to = exposure(sec, args.listen, args.connect)
+    if open_to and not args.insecure:
+        raise UserError(f"{open_to[0]}: refused, anyone on that network could drive the hand; serve on "
+                        f"loopback, or secure it (docs/live.md, 'Security'), or say --insecure")
+    return sec
 
 
 def run(args: argparse.Namespace) -> int:
-    _check_flags(args)
+    security = _check_flags(args)
     from controller.live.net import zenoh_module
     from controller.play.ending import Stopped, before_motion, signal_endings
 
     zenoh_module()     # the one-line hint now, before any servo moves
     with signal_endings() as endings:
         try:
-            return _serve(args, endings)
+            return _serve(args, security, endings)
         except Stopped as stop:
             print(f"handctl: {before_motion(stop.ending)}", file=sys.stderr)
             return stop.ending.exit_code
 
 
-def _serve(args: argparse.Namespace, endings: Any) -> int:
+def _serve(args: argparse.Namespace, security: Any, endings: Any) -> int:
     from controller.live.net import open_session
-    from controller.live.process import HandProcess
-    from controller.live.server import ServeOptions, Server
-    from controller.play.ending import Ending
+    from controller.live.security import exposure
+    from controller.live.server import ServeOptions
+    from controller.live.wire import Keys
 
+    open_to = exposure(security, args.listen, args.connect)
     options = ServeOptions(name=args.name, listen=tuple(args.listen), connect=tuple(args.connect),
                            state_hz=args.state_hz, watchdog_s=args.watchdog, max_age_s=args.max_age,
-                           takeover=args.takeover, scouting=args.scout)
+                           takeover=args.takeover, scouting=args.scout, gestures=tuple(args.gestures),
+                           insecure=bool(open_to))
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+    try:   # first: a bad endpoint, a port in use or a TLS mistake moves nothing
+        session: Any = open_session(options.listen, options.connect, options.scouting, security=security,
+                                    serve_keys=Keys(options.name))
+    except ValueError as err:
+        raise UserError(str(err)) from None
+    try:
+        return _run_hand(args, options, session, endings, open_to)
+    finally:
+        with contextlib.suppress(Exception):
+            session.close()
+
+
+def _run_hand(args: argparse.Namespace, options: Any, session: Any, endings: Any, open_to: list[str]) -> int:
+    from controller.live.process import HandProcess
+    from controller.live.server import Server
+    from controller.play.ending import Ending
+
     endings.settle()   # from here a stop signal ends the run through the hand's own ramp to rest
     hand = HandProcess({"hand": args.hand, "port": args.port, "protocol": args.protocol, "rate_hz": args.rate,
                         "calibration": args.calibration, "feedback_every": args.feedback_every,
@@ -140,27 +210,26 @@ def _serve(args: argparse.Namespace, endings: Any) -> int:
     ending: list[Ending] = []
     server = None
     try:
-        session: Any = open_session(options.listen, options.connect, options.scouting)
-        try:
-            server = Server(hand, options, session)
-            server.start()
-            where = ", ".join([f"listening on {e}" for e in options.listen]
-                              + [f"connected to {e}" for e in options.connect])
-            print(f"handctl: serving {options.name} ({hand.what}, {hand.rate_hz:g} Hz) {where}; "
-                  f"state on {server.keys.state}", file=sys.stderr, flush=True)
+        server = Server(hand, options, session)
+        server.start()
+        where = ", ".join([f"listening on {e}" for e in options.listen]
+                          + [f"connected to {e}" for e in options.connect])
+        print(f"handctl: serving {options.name} ({hand.what}, {hand.rate_hz:g} Hz) {where}; "
+              f"state on {server.keys.state}", file=sys.stderr, flush=True)
+        for line in open_to:
+            print(f"handctl: warning: {line}: --insecure, anyone who reaches it can drive the hand",
+                  file=sys.stderr, flush=True)
 
-            def on_signal(e: Ending) -> None:
-                ending.append(e)
-                server.close()
+        def on_signal(e: Ending) -> None:
+            ending.append(e)
+            server.close()
 
-            with endings.listen(on_signal):
-                while not server.wait(0.5):
-                    pass
-        finally:
-            if server is not None:
-                server.close()
-            session.close()
+        with endings.listen(on_signal):
+            while not server.wait(0.5):
+                pass
     finally:
+        if server is not None:
+            server.close()
         if view is not None:
             view.close()
         reason = ending[0].value if ending else "stopped"
@@ -196,9 +265,15 @@ def _state_label(name: str, state: Any) -> str:
 def _report(hand: Any, stats_path: str | None, force: bool, server: Any) -> int:
     import json
 
+    from controller.live.process import summary_line
+
     result = hand.result
     if result is None:
-        return 1
+        code = hand.exitcode
+        how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+        print(f"handctl: the hand's loop process ended without a result ({how}); the servos were not "
+              f"ramped to rest and may still hold their last goals", file=sys.stderr)
+        return EXIT_BUS_FAULT
     if stats_path:
         from controller.formats.safe_write import Overwrite, write_text
 
@@ -208,11 +283,7 @@ def _report(hand: Any, stats_path: str | None, force: bool, server: Any) -> int:
         write_text(stats_path, json.dumps(stats, indent=2) + "\n", Overwrite.REFUSE, force, "--stats")
     for note in result.notes:
         print(f"handctl: note: {note}", file=sys.stderr)
-    s = result.stats
-    line = (f"handctl: {result.stop_reason}: {s['ticks']} ticks at {s['achieved_hz']:.1f} Hz "
-            f"(target {s['target_hz']:g}), {s['missed_deadlines']} missed deadlines, {s['bus_errors']} bus errors; "
-            f"{result.exit_action or 'no exit action'}")
-    print(line, file=sys.stderr)
+    print(summary_line(result), file=sys.stderr)
     if result.fault is not None and result.exit_code == EXIT_BUS_FAULT:
         fault = BusFault(result.fault, result.fault_servo)
         fault.result = result   # as the loop attaches it: the CLI's one line says

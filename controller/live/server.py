@@ -1,19 +1,27 @@
-"""``Server``: a live hand (``HandProcess`` or ``LocalHand``) on Zenoh — what ``handctl serve`` runs (docs/live.md).
+"""``Server``: a live hand (``HandProcess``) on Zenoh — what ``handctl serve`` runs (docs/live.md).
 
 Commands arrive on ``handctl/NAME/cmd/pose`` and ``cmd/play`` in Zenoh's threads and are checked
-there (``wire``), never in the loop's thread: a malformed message (too large, not JSON, an
-unknown channel, a NaN, 1e308) is dropped, counted by kind and said once on stderr. A command
-whose sender time ``t`` is older than ``max_age_s`` is dropped and counted. One client writes at a
-time: another client's commands are refused with the reason in the state, until the writer
-releases it (``{"release": true}``) or the watchdog frees it (``takeover``: the newest client wins).
+there (``wire``), never in the loop's process: a malformed message (too large, not JSON, an
+unknown channel, a NaN, 1e308, no client token) is dropped, counted by kind and said once on
+stderr. A command whose sender time ``t`` is older than ``max_age_s`` is dropped and counted.
+
+One client writes at a time, and a client is its secret token (``wire``): the first token to
+command the hand makes its client the writer, and only that token releases it
+(``{"release": true}``); a peer that copies the writer's label or fingerprint from the state is
+still another client, refused with the reason in the state (``takeover``: the newest client wins).
 Watchdog: no command for ``watchdog_s`` since the last one (a finite gesture counts as one until
 it ends; a writer's release does not stop the count) → the hand holds what it was doing and ramps
 to rest; the writer is released.
-State is published at ``state_hz`` from a thread of its own; ``info`` is a queryable.
+
+``cmd/play`` takes names of the served gestures only (``gestures.ServedGestures``); a refusal says
+``unknown gesture 'NAME'`` and nothing of the server's files. The state is published as the loop's
+process sends it (one stage, from the loop's own reads); ``info`` is a queryable.
 """
 from __future__ import annotations
 
 import contextlib
+import hmac
+import math
 import sys
 import threading
 import time
@@ -23,29 +31,36 @@ from typing import Any, Protocol
 
 from controller.errors import BusFault, UserError
 from controller.live import wire
+from controller.live.gestures import ServedGestures, UnknownGesture
 from controller.live.state import HandState
-from controller.live.wire import Malformed, Rejected
+from controller.live.wire import Malformed, Rejected, Sender
 
 FUTURE_SLACK_S = 1.0     # a sender time further ahead than this is a bad clock, not a command
+WATCH_PERIOD_S = 0.01    # how often the watchdog looks
+INFO_HIDDEN = ("hand", "bus")    # server paths and ports: not for peers
 
 
 class ServedHand(Protocol):
-    """What the server needs of a hand: a ``LocalHand`` or a ``HandProcess``."""
+    """What the server needs of a hand: a ``HandProcess``."""
 
     channels: tuple[str, ...]
     rest: dict[str, float]
     stop_ramp_s: float
 
-    def set_pose(self, joints: Mapping[str, float], duration: float | None = None) -> Any: ...
-    def set_u(self, u: Mapping[str, float]) -> Any: ...
-    def play(self, motion: str, wait: bool = False) -> Any: ...
-    def stop(self) -> Any: ...
-    def load_motion(self, ref: str) -> Any: ...
+    def pose(self, joints: Mapping[int, float], duration: float | None = None, seq: int = 0) -> Any: ...
+    def u(self, u: Mapping[int, float], seq: int = 0) -> Any: ...
+    def play(self, path: str, seq: int = 0) -> Any: ...
+    def stop(self, seq: int = 0) -> Any: ...
+    def load_motion(self, path: Any) -> tuple[bool, float]: ...
     def last_state(self) -> HandState | None: ...
+    def on_state(self, listener: Callable[[HandState], None]) -> None: ...
     def info(self) -> dict[str, Any]: ...
 
     @property
     def playing(self) -> bool: ...
+
+    @property
+    def ended(self) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -58,6 +73,8 @@ class ServeOptions:
     max_age_s: float = 0.1
     takeover: bool = False
     scouting: bool = False
+    gestures: tuple[str, ...] = ()   # directories of gestures served beside the project's library
+    insecure: bool = False           # serving beyond loopback without authentication (said in info)
 
 
 @dataclass
@@ -85,13 +102,15 @@ class Server:
         self.session = session
         self.keys = wire.Keys(wire.check_name(options.name))
         self.channels = hand.channels
-        self.say = say or (lambda line: print(f"handctl: serve: {line}", file=sys.stderr, flush=True))
+        self._index = {ch: i for i, ch in enumerate(hand.channels)}
+        self.say = say or _say
         self.clock = clock
+        self.gestures = ServedGestures(options.gestures)
         self.counts = Counts()
         self.fault: BusFault | None = None
         self._lock = threading.Lock()
         self._said: set[str] = set()
-        self._writer: str | None = None
+        self._writer: Sender | None = None
         self._active = False             # commanded since the hand was last sent to rest
         self._last_command = 0.0
         self._refusal: dict[str, str] | None = None
@@ -101,8 +120,8 @@ class Server:
         self._closed = threading.Event()
         self._declared: list[Any] = []
         self._publisher: Any = None
-        self._thread = threading.Thread(target=self._publish_loop, name="handctl-serve-state", daemon=True)
-        self._rest = dict(hand.rest)
+        self._thread = threading.Thread(target=self._watch, name="handctl-serve-watchdog", daemon=True)
+        self._rest = {self._index[ch]: x for ch, x in hand.rest.items() if ch in self._index}
 
     # -- lifetime --------------------------------------------------------------------------------
     def start(self) -> None:
@@ -111,6 +130,7 @@ class Server:
         self._declared = [s.declare_subscriber(self.keys.pose, self._on_pose),
                           s.declare_subscriber(self.keys.play, self._on_play),
                           s.declare_queryable(self.keys.info, self._on_info), self._publisher]
+        self.hand.on_state(self._on_state)
         self._thread.start()
 
     def wait(self, timeout: float | None = None) -> bool:
@@ -136,22 +156,23 @@ class Server:
                 return
             if cmd.release:
                 with self._lock:
-                    if self._writer == cmd.client:
+                    if self._is_writer(cmd.sender):
                         self._writer = None
                         self._refusal = None      # the hand is free: nobody is refused now
                 return
-            if not self._admit(cmd.client):
+            if not self._admit(cmd.sender):
                 return
+            seq = cmd.seq or 0
             if cmd.joints is not None:
-                self.hand.set_pose({self.channels[i]: x for i, x in cmd.joints.items()}, cmd.duration)
+                self.hand.pose(cmd.joints, cmd.duration, seq)
             elif cmd.u is not None:
-                self.hand.set_u({self.channels[i]: x for i, x in cmd.u.items()})
+                self.hand.u(cmd.u, seq)
             with self._lock:
                 self._motion = None
         except Rejected as err:
             self._malformed(err, self.keys.pose)
         except (BusFault, RuntimeError):
-            pass           # the hand stopped: the state thread reports it
+            pass           # the hand stopped: the state says so
 
     def _on_play(self, sample: Any) -> None:
         try:
@@ -160,48 +181,60 @@ class Server:
             cmd = wire.parse_play(payload, size)
             if not self._fresh(cmd.t):
                 return
-            if cmd.gesture is not None:
-                self._check_gesture(cmd)   # before _admit: a bad gesture is malformed, never the hand's writer
-            if not self._admit(cmd.client):
+            path = self._check_gesture(cmd) if cmd.gesture is not None else None
+            # checked before _admit: a bad gesture is malformed, never the hand's writer
+            if not self._admit(cmd.sender):
                 return
-            if cmd.stop:
-                self.hand.stop()
+            seq = cmd.seq or 0
+            if path is None:
+                self.hand.stop(seq)
                 with self._lock:
                     self._motion = None
                 return
-            self.hand.play(cmd.gesture or "", wait=False)
+            self.hand.play(path, seq)
             with self._lock:
-                self._motion = {"client": cmd.client, "seq": cmd.seq, "gesture": cmd.gesture, "done": False}
+                self._motion = {"client": cmd.client, "client_id": cmd.sender.id, "seq": cmd.seq,
+                                "gesture": cmd.gesture, "done": False}
                 self._was_playing = True
         except Rejected as err:
             self._malformed(err, self.keys.play)
         except (BusFault, RuntimeError):
             pass
 
-    def _check_gesture(self, cmd: wire.PlayCommand) -> None:
-        """A library gesture that exists and ends (the watchdog must be able to end it), else Rejected;
-        the client that asked learns why from the state (``Hand.connect`` raises it from ``play``)."""
-        gesture = cmd.gesture or ""
+    def _check_gesture(self, cmd: wire.PlayCommand) -> str:
+        """The served gesture's file, if it exists, loads and ends (the watchdog must be able to end
+        it), else Rejected. The peer learns ``unknown gesture 'NAME'`` (or that it loops), nothing
+        more; the reason goes to the server's stderr once per name."""
+        name = cmd.gesture or ""
         try:
             try:
-                motion = self.hand.load_motion(gesture)
-            except (ValueError, UserError) as err:
+                path = self.gestures.resolve(name)
+                loops, duration = self.hand.load_motion(path)
+            except UnknownGesture as err:
+                self._once(f"gesture:{name}", f"refused gesture {name!r}: {err.detail}")
                 raise Rejected(Malformed.BAD_GESTURE, str(err)) from None
-            if getattr(motion, "loop", False) or not float(getattr(motion, "duration", 0.0)) < float("inf"):
-                raise Rejected(Malformed.BAD_GESTURE, f"{gesture} loops forever; over the network only finite "
-                                                      f"motions play (the watchdog must be able to end them)")
+            except (UserError, ValueError, OSError) as err:
+                self._once(f"gesture:{name}", f"refused gesture {name!r}: {err}")
+                raise Rejected(Malformed.BAD_GESTURE, str(UnknownGesture(name))) from None
+            if loops or not duration < math.inf:
+                raise Rejected(Malformed.BAD_GESTURE, f"gesture {name!r} loops forever; over the network only "
+                                                      f"finite motions play (the watchdog must be able to end them)")
         except Rejected as err:
             with self._lock:
-                self._rejected = {"client": cmd.client, "seq": cmd.seq, "reason": err.detail}
+                self._rejected = {"client": cmd.client, "client_id": cmd.sender.id, "seq": cmd.seq,
+                                  "reason": err.detail}
             raise
+        return str(path)
 
     def _on_info(self, query: Any) -> None:
-        info = dict(self.hand.info())
+        info = {k: v for k, v in self.hand.info().items() if k not in INFO_HIDDEN}
         info.update(name=self.options.name, keys={"pose": self.keys.pose, "play": self.keys.play,
                                                   "state": self.keys.state, "info": self.keys.info},
                     state_hz=self.options.state_hz, watchdog_s=self.options.watchdog_s,
-                    max_age_s=self.options.max_age_s, takeover=self.options.takeover)
-        query.reply(self.keys.info, wire.encode(info))
+                    max_age_s=self.options.max_age_s, takeover=self.options.takeover,
+                    insecure=self.options.insecure, gestures=self.gestures.names())
+        with contextlib.suppress(Exception):     # the asker may be gone
+            query.reply(self.keys.info, wire.encode(info))
 
     def _fresh(self, t: float | None) -> bool:
         if t is None:
@@ -217,34 +250,39 @@ class Server:
             raise Rejected(Malformed.BAD_VALUE, f"t is {-age:.3g} s in the future (the sender's clock is off)")
         return True
 
-    def _admit(self, client: str) -> bool:
+    def _is_writer(self, sender: Sender) -> bool:
+        writer = self._writer
+        return writer is not None and hmac.compare_digest(writer.digest, sender.digest)
+
+    def _admit(self, sender: Sender) -> bool:
+        took = reason = ""
         with self._lock:
             writer = self._writer
-            if writer is None or writer == client:
-                self._writer = client
+            other = writer is not None and not self._is_writer(sender)
+            if writer is None:
+                self._writer = sender
+                ok = True
+            elif not other:
+                ok = True
             elif self.options.takeover:
-                self._writer = client
+                self._writer = sender
                 self._refusal = None
-                took = f"client {client} took over from {writer} (--takeover)"
+                took = f"client {_who(sender)} took over from {_who(writer)} (--takeover)"
+                ok = True
             else:
                 self.counts.refused += 1
-                self._refusal = {"client": client, "reason": f"hand {self.options.name} is driven by client {writer}; "
-                                                             f"commands from {client} are refused until it releases "
-                                                             f"(or serve --takeover)"}
-                reason = self._refusal["reason"]
-                took = ""
-            if self._writer == client:
+                reason = (f"hand {self.options.name} is driven by client {_who(writer)}; commands from "
+                          f"{_who(sender)} are refused until it releases (or serve --takeover)")
+                self._refusal = {"client": sender.label, "client_id": sender.id, "reason": reason}
+                ok = False
+            if ok:
                 self._last_command = self.clock()
                 self._active = True
                 self.counts.accepted += 1
-                ok = True
-            else:
-                ok = False
-        if writer is not None and writer != client:
-            if ok:
-                self.say(took)
-            else:
-                self._once(f"refused:{client}", reason)
+        if took:
+            self.say(took)
+        elif reason:
+            self._once(f"refused:{sender.id}", reason)
         return ok
 
     def _malformed(self, err: Rejected, key: str) -> None:
@@ -260,63 +298,73 @@ class Server:
             self._said.add(key)
         self.say(line)
 
-    # -- what goes out (the state thread) ----------------------------------------------------------
+    # -- what goes out (the pipe's reader thread) ------------------------------------------------------
     def _extra(self) -> dict[str, Any]:
         with self._lock:
-            return {"name": self.options.name, "writer": self._writer, "counts": self.counts.as_json(),
+            writer = self._writer
+            return {"name": self.options.name, "writer": writer.label if writer else None,
+                    "writer_id": writer.id if writer else None, "counts": self.counts.as_json(),
                     "refused": self._refusal, "rejected": self._rejected,
                     "motion": dict(self._motion) if self._motion else None}
 
-    def _publish_loop(self) -> None:
-        period = 1.0 / self.options.state_hz
-        due = time.monotonic()
-        while not self._closed.is_set():
-            state = self.hand.last_state()
-            self._watchdog()
-            if state is not None:
-                self._publish(state)
-                if state.fault is not None or state.phase == "stopped":
-                    if state.fault is not None:
-                        self.fault = BusFault(state.fault, state.fault_servo)
-                    self._closed.set()
-                    return
-            due += period
-            delay = due - time.monotonic()
-            if delay < -period:
-                due = time.monotonic()     # fell behind (a long pause): no burst of states
-            elif delay > 0:
-                self._closed.wait(delay)
-
-    def _publish(self, state: HandState) -> None:
+    def _on_state(self, state: HandState) -> None:
+        """A state from the loop's process: published at once; a fault or the end closes the server."""
+        if self._closed.is_set():
+            return
+        self._note_playing()
         data = state.to_json()
         data["extra"] = self._extra()
         try:
             self._publisher.put(wire.encode(data))
-        except Exception as err:   # the session is closing; the next round sees _closed
+        except Exception as err:   # the session is closing
             self._once("publish", f"could not publish the state: {err}")
+        if state.fault is not None or state.phase == "stopped":
+            if state.fault is not None:
+                self.fault = BusFault(state.fault, state.fault_servo)
+            self._closed.set()
+
+    def _watch(self) -> None:
+        while not self._closed.wait(WATCH_PERIOD_S):
+            if self.hand.ended:          # the loop's process is gone (its last state, if any, came)
+                self._closed.set()
+                return
+            self._watchdog()
+
+    def _note_playing(self) -> None:
+        with self._lock:
+            if self._was_playing and not self.hand.playing:
+                self._was_playing = False
+                self._last_command = self.clock()     # the gesture it started has just ended
+                if self._motion is not None:
+                    self._motion["done"] = True
 
     def _watchdog(self) -> None:
         limit = self.options.watchdog_s
+        self._note_playing()
         now = self.clock()
         with self._lock:
-            playing = self.hand.playing
-            if self._was_playing and not playing:
-                self._was_playing = False
-                self._last_command = now          # the gesture it started has just ended
-                if self._motion is not None:
-                    self._motion["done"] = True
             writer = self._writer
-            if limit <= 0 or not self._active or playing or now - self._last_command <= limit:
+            if limit <= 0 or not self._active or self.hand.playing or now - self._last_command <= limit:
                 return
             self._active = False
             self._writer = None
             self._refusal = None
             self._motion = None
             self.counts.watchdog += 1
-        who = f"client {writer}" if writer is not None else "any client (the last one released the hand)"
+        who = f"client {_who(writer)}" if writer is not None else "any client (the last one released the hand)"
         self.say(f"watchdog: no command from {who} for {limit:g} s; holding, then ramping to rest")
         try:
             self.hand.stop()
-            self.hand.set_pose(self._rest, duration=self.hand.stop_ramp_s)
+            self.hand.pose(self._rest, self.hand.stop_ramp_s)
         except (BusFault, RuntimeError):
             pass
+
+
+def _who(sender: Sender) -> str:
+    return f"{sender.label} ({sender.id})"
+
+
+def _say(line: str) -> None:
+    """A line on stderr; a closed stderr (the terminal is gone) is not an error of the hand."""
+    with contextlib.suppress(OSError, ValueError):
+        print(f"handctl: serve: {line}", file=sys.stderr, flush=True)

@@ -13,6 +13,10 @@ installed under a short lock as the next *segment*; the loop's thread only sampl
 A segment starts at the first sample after it was installed (its ``t0`` in loop time); when the
 last one ends, the source holds its last posture. ``has_news()`` tells the loop to drop a sample
 it took ahead of a deadline when a command came since (one deadline of latency at most).
+
+Each command gets the next of the source's own sequence numbers, or the one its caller gives
+(``handctl serve`` passes on the number its client gave the command, so that a remote state's
+``seq`` is the client's own).
 """
 from __future__ import annotations
 
@@ -150,23 +154,24 @@ class LiveSource:
     def current(self) -> list[float]:
         return list(self._last)
 
-    def set_pose(self, desired: list[float], duration: float | None) -> int:
+    def set_pose(self, desired: list[float], duration: float | None, seq: int | None = None) -> int:
         """Go to ``desired`` (deg, every channel), constrained: now (slew-limited) or along a glide."""
         goal = self.constrain(desired)
         if duration is None:
             segments: list[Segment] = [Hold(goal)]
         else:
             segments = [Glide(self.glide(self.current(), goal, duration)), Hold(goal)]
-        return self._install(segments, desired).seq
+        return self._install(segments, desired, seq).seq
 
-    def play(self, motion: Any, pose: Any) -> tuple[int, threading.Event]:
+    def play(self, motion: Any, pose: Any, seq: int | None = None) -> tuple[int, threading.Event]:
         first, _ = pose.theta_deg_tick(motion.sample(0.0))
-        program = self._install([Glide(self.glide(self.current(), list(first), None)), Played(motion, pose)], None)
+        program = self._install([Glide(self.glide(self.current(), list(first), None)), Played(motion, pose)], None,
+                                seq)
         return program.seq, program.done
 
-    def stop(self) -> int:
+    def stop(self, seq: int | None = None) -> int:
         """Hold the posture being commanded now (ends a glide or a motion where it is)."""
-        return self._install([Hold(self.current())], None).seq
+        return self._install([Hold(self.current())], None, seq).seq
 
     @property
     def playing(self) -> bool:
@@ -184,11 +189,11 @@ class LiveSource:
                                        TransitionSettings(speed=1.0))
         return plan_transition(start, end, self.max_speed_dps, self.constraints)
 
-    def _install(self, segments: list[Segment], desired: list[float] | None) -> _Program:
+    def _install(self, segments: list[Segment], desired: list[float] | None, seq: int | None = None) -> _Program:
         with self._lock:
             self._seq += 1
             old = self._program
-            program = self._program = _Program(segments, self._seq, threading.Event())
+            program = self._program = _Program(segments, self._seq if seq is None else seq, threading.Event())
             self._desired = list(desired) if desired is not None else None
             self._news = True
         old.done.set()      # a motion someone waits for ends when another command replaces it

@@ -1,6 +1,7 @@
 """``HandState``: one timestamped snapshot of a live hand, and its JSON form for the network."""
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,7 +18,8 @@ class HandState:
     per servo id (None: not reported); ``fault`` None or the reason the hand stopped. ``seq`` is the
     sequence number of the last command applied and ``cmd_t`` the loop time it took effect; ``phase``
     is running, stopping or stopped; ``missed`` the loop's missed deadlines so far. ``extra`` carries
-    what a server adds (counters, refusals)."""
+    what a server adds (counters, refusals). ``received`` is when a remote client received the state
+    (``time.monotonic()``; None for a local hand's), and ``age_s`` how long ago that is."""
 
     t: float
     joints: Mapping[str, float]
@@ -33,6 +35,12 @@ class HandState:
     phase: str = "running"
     missed: int = 0                  # the loop's missed deadlines so far (late ticks and skipped slots)
     extra: Mapping[str, Any] = field(default_factory=dict)
+    received: float | None = field(default=None, compare=False)
+
+    @property
+    def age_s(self) -> float | None:
+        """Seconds since a remote client received this state (None: a local hand's state)."""
+        return None if self.received is None else time.monotonic() - self.received
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict (servo ids become string keys, as JSON objects need)."""
@@ -47,8 +55,8 @@ class HandState:
         }
 
     @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> HandState:
-        """The inverse of ``to_json``."""
+    def from_json(cls, data: Mapping[str, Any], received: float | None = None) -> HandState:
+        """The inverse of ``to_json`` (``received``: when it came, for ``age_s``)."""
         def ids(key: str) -> dict[int, Any]:
             return {int(k): v for k, v in data.get(key, {}).items()}
 
@@ -57,4 +65,4 @@ class HandState:
                    goals=ids("goals"), present=ids("present"), load=ids("load"), temperature_c=ids("temperature_c"),
                    fault=data.get("fault"), fault_servo=data.get("fault_servo"), seq=int(data.get("seq", 0)),
                    cmd_t=data.get("cmd_t"), phase=str(data.get("phase", "running")),
-                   missed=int(data.get("missed", 0)), extra=dict(data.get("extra", {})))
+                   missed=int(data.get("missed", 0)), extra=dict(data.get("extra", {})), received=received)

@@ -6,9 +6,15 @@ and say it once. A payload is measured before it is parsed: an oversized one cos
 
 Keys, for a hand served as NAME: ``handctl/NAME/cmd/pose``, ``handctl/NAME/cmd/play``,
 ``handctl/NAME/state`` (published), ``handctl/NAME/info`` (a queryable).
+
+Every command carries its client's ``token``, a random secret only that client knows: it is what
+makes a client the hand's writer and lets it release the hand. The server keeps its digest and
+shows peers only ``client_id(token)``, a fingerprint from which the token cannot be learned, and
+the client's ``client`` label (any name, not an identity).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import re
@@ -21,8 +27,10 @@ from controller.live import checks
 
 MAX_PAYLOAD = 64 * 1024       # bytes: a pose of every channel is ~1 KB; anything this big is not a command
 NAME_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-POSE_KEYS = frozenset({"joints", "u", "t", "seq", "client", "duration", "release"})
-PLAY_KEYS = frozenset({"gesture", "stop", "t", "seq", "client"})
+POSE_KEYS = frozenset({"joints", "u", "t", "seq", "client", "token", "duration", "release"})
+PLAY_KEYS = frozenset({"gesture", "stop", "t", "seq", "client", "token"})
+TOKEN_RE = re.compile(r"^[A-Za-z0-9_-]{22,128}$")     # at least 128 bits in URL-safe base64
+GESTURE_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}(/[A-Za-z0-9_-]{1,64})?$")    # three, asl/b: never a path
 
 
 class Malformed(str, Enum):
@@ -35,6 +43,7 @@ class Malformed(str, Enum):
     UNKNOWN_CHANNEL = "unknown_channel"
     BAD_VALUE = "bad_value"           # not a number, NaN, inf, 1e308, out of range
     BAD_GESTURE = "bad_gesture"
+    NO_TOKEN = "no_token"             # no client token, or not one (a command must say whose it is)
 
 
 class Rejected(ValueError):
@@ -77,15 +86,38 @@ def check_name(name: str) -> str:
     return name
 
 
+def token_digest(token: str) -> bytes:
+    """What the server keeps of a client's token (and compares, in constant time)."""
+    return hashlib.sha256(b"handctl-token\0" + token.encode()).digest()
+
+
+def client_id(token: str) -> str:
+    """The public fingerprint of a client's token: shown to every peer, useless for claiming the hand."""
+    return hashlib.sha256(b"handctl-client-id\0" + token.encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class Sender:
+    """Who sent a command: its label (any name), its token's digest and public fingerprint."""
+
+    label: str
+    digest: bytes
+    id: str
+
+
 @dataclass(frozen=True)
 class PoseCommand:
     joints: dict[int, float] | None     # index → deg
     u: dict[int, float] | None          # index → contraction
     t: float | None                     # sender's time (s since the epoch)
     seq: int | None
-    client: str
+    sender: Sender
     duration: float | None = None
     release: bool = False
+
+    @property
+    def client(self) -> str:
+        return self.sender.label
 
 
 @dataclass(frozen=True)
@@ -94,7 +126,11 @@ class PlayCommand:
     stop: bool
     t: float | None
     seq: int | None
-    client: str
+    sender: Sender
+
+    @property
+    def client(self) -> str:
+        return self.sender.label
 
 
 def _load(payload: bytes | bytearray | memoryview, size: int | None = None) -> dict[str, Any]:
@@ -120,7 +156,7 @@ def _no_constant(name: str) -> float:
     raise _NonFinite(f"{name} is not a finite number")
 
 
-def _common(data: dict[str, Any], allowed: frozenset[str]) -> tuple[float | None, int | None, str]:
+def _common(data: dict[str, Any], allowed: frozenset[str]) -> tuple[float | None, int | None, Sender]:
     unknown = sorted(k for k in data if k not in allowed)
     if unknown:
         raise Rejected(Malformed.UNKNOWN_FIELD, f"unknown field {unknown[0]!r}; expected {', '.join(sorted(allowed))}")
@@ -136,17 +172,21 @@ def _common(data: dict[str, Any], allowed: frozenset[str]) -> tuple[float | None
     client = data.get("client", "anonymous")
     if not isinstance(client, str) or not 0 < len(client) <= 128:
         raise Rejected(Malformed.BAD_VALUE, "client: expected a name of 1..128 characters")
-    return t, seq, client
+    token = data.get("token")
+    if not isinstance(token, str) or not TOKEN_RE.match(token):
+        raise Rejected(Malformed.NO_TOKEN, 'expected "token": the client\'s secret (22..128 letters, digits, '
+                                           '"_" or "-"; Hand.connect makes one)')
+    return t, seq, Sender(client, token_digest(token), client_id(token))
 
 
 def parse_pose(payload: bytes | bytearray | memoryview, channels: Sequence[str], size: int | None = None
                ) -> PoseCommand:
     """``{"joints": {ch: deg}}`` or ``{"u": {ch: u}}`` with optional ``t``, ``seq``, ``client``,
-    ``duration``; or ``{"release": true, "client": ...}`` (the writer lets go)."""
+    ``duration``, and the client's ``token``; or ``{"release": true, "token": ...}`` (the writer lets go)."""
     data = _load(payload, size)
-    t, seq, client = _common(data, POSE_KEYS)
+    t, seq, sender = _common(data, POSE_KEYS)
     if data.get("release") is True and "joints" not in data and "u" not in data:
-        return PoseCommand(None, None, t, seq, client, release=True)
+        return PoseCommand(None, None, t, seq, sender, release=True)
     if ("joints" in data) == ("u" in data):
         raise Rejected(Malformed.BAD_VALUE, 'a pose command has either "joints" or "u"')
     try:
@@ -156,20 +196,20 @@ def parse_pose(payload: bytes | bytearray | memoryview, channels: Sequence[str],
     except ValueError as err:
         kind = Malformed.UNKNOWN_CHANNEL if str(err).startswith("unknown channel") else Malformed.BAD_VALUE
         raise Rejected(kind, str(err)) from None
-    return PoseCommand(joints, u, t, seq, client, duration)
+    return PoseCommand(joints, u, t, seq, sender, duration)
 
 
 def parse_play(payload: bytes | bytearray | memoryview, size: int | None = None) -> PlayCommand:
-    """``{"gesture": "three"}`` (a library name) or ``{"stop": true}``."""
+    """``{"gesture": "three"}`` (a library name: ``three``, ``asl/b``; never a path) or ``{"stop": true}``."""
     data = _load(payload, size)
-    t, seq, client = _common(data, PLAY_KEYS)
+    t, seq, sender = _common(data, PLAY_KEYS)
     if data.get("stop") is True and "gesture" not in data:
-        return PlayCommand(None, True, t, seq, client)
+        return PlayCommand(None, True, t, seq, sender)
     gesture = data.get("gesture")
-    if not isinstance(gesture, str) or not gesture or len(gesture) > 200 or gesture.endswith((".yaml", ".yml")):
-        raise Rejected(Malformed.BAD_GESTURE, 'expected {"gesture": NAME} (a library name, not a path) or '
-                                              '{"stop": true}')
-    return PlayCommand(gesture, False, t, seq, client)
+    if not isinstance(gesture, str) or not GESTURE_RE.match(gesture):
+        raise Rejected(Malformed.BAD_GESTURE, 'expected {"gesture": NAME} (a library name such as three or '
+                                              'asl/b, not a path) or {"stop": true}')
+    return PlayCommand(gesture, False, t, seq, sender)
 
 
 def encode(data: dict[str, Any]) -> bytes:
