@@ -279,7 +279,7 @@ def _report(hand: Any, stats_path: str | None, force: bool, server: Any) -> int:
 
         stats = dict(result.stats)
         if server is not None:
-            stats["serve"] = server.counts.as_json()
+            stats["serve"] = {**server.counts.as_json(), "forwarded": hand.forwarded}
         write_text(stats_path, json.dumps(stats, indent=2) + "\n", Overwrite.REFUSE, force, "--stats")
     for note in result.notes:
         print(f"handctl: note: {note}", file=sys.stderr)

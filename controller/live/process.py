@@ -211,6 +211,11 @@ class HandProcess:
         return self._ended.is_set()
 
     @property
+    def forwarded(self) -> int:
+        """Commands sent to the loop's process so far (after coalescing)."""
+        return self._sent
+
+    @property
     def exitcode(self) -> int | None:
         return self._proc.exitcode
 

@@ -156,7 +156,7 @@ def _no_constant(name: str) -> float:
     raise _NonFinite(f"{name} is not a finite number")
 
 
-def _common(data: dict[str, Any], allowed: frozenset[str]) -> tuple[float | None, int | None, Sender]:
+def _common(data: dict[str, Any], allowed: frozenset[str]) -> tuple[float | None, int | None]:
     unknown = sorted(k for k in data if k not in allowed)
     if unknown:
         raise Rejected(Malformed.UNKNOWN_FIELD, f"unknown field {unknown[0]!r}; expected {', '.join(sorted(allowed))}")
@@ -169,6 +169,11 @@ def _common(data: dict[str, Any], allowed: frozenset[str]) -> tuple[float | None
     seq = data.get("seq")
     if seq is not None and (isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2**63):
         raise Rejected(Malformed.BAD_VALUE, f"seq: {seq!r} is not a count (expected an integer >= 0)")
+    return t, seq
+
+
+def _sender(data: dict[str, Any]) -> Sender:
+    """Whose command it is (checked last: a message wrong in its content is counted as that)."""
     client = data.get("client", "anonymous")
     if not isinstance(client, str) or not 0 < len(client) <= 128:
         raise Rejected(Malformed.BAD_VALUE, "client: expected a name of 1..128 characters")
@@ -176,7 +181,7 @@ def _common(data: dict[str, Any], allowed: frozenset[str]) -> tuple[float | None
     if not isinstance(token, str) or not TOKEN_RE.match(token):
         raise Rejected(Malformed.NO_TOKEN, 'expected "token": the client\'s secret (22..128 letters, digits, '
                                            '"_" or "-"; Hand.connect makes one)')
-    return t, seq, Sender(client, token_digest(token), client_id(token))
+    return Sender(client, token_digest(token), client_id(token))
 
 
 def parse_pose(payload: bytes | bytearray | memoryview, channels: Sequence[str], size: int | None = None
@@ -184,9 +189,9 @@ def parse_pose(payload: bytes | bytearray | memoryview, channels: Sequence[str],
     """``{"joints": {ch: deg}}`` or ``{"u": {ch: u}}`` with optional ``t``, ``seq``, ``client``,
     ``duration``, and the client's ``token``; or ``{"release": true, "token": ...}`` (the writer lets go)."""
     data = _load(payload, size)
-    t, seq, sender = _common(data, POSE_KEYS)
+    t, seq = _common(data, POSE_KEYS)
     if data.get("release") is True and "joints" not in data and "u" not in data:
-        return PoseCommand(None, None, t, seq, sender, release=True)
+        return PoseCommand(None, None, t, seq, _sender(data), release=True)
     if ("joints" in data) == ("u" in data):
         raise Rejected(Malformed.BAD_VALUE, 'a pose command has either "joints" or "u"')
     try:
@@ -196,20 +201,20 @@ def parse_pose(payload: bytes | bytearray | memoryview, channels: Sequence[str],
     except ValueError as err:
         kind = Malformed.UNKNOWN_CHANNEL if str(err).startswith("unknown channel") else Malformed.BAD_VALUE
         raise Rejected(kind, str(err)) from None
-    return PoseCommand(joints, u, t, seq, sender, duration)
+    return PoseCommand(joints, u, t, seq, _sender(data), duration)
 
 
 def parse_play(payload: bytes | bytearray | memoryview, size: int | None = None) -> PlayCommand:
     """``{"gesture": "three"}`` (a library name: ``three``, ``asl/b``; never a path) or ``{"stop": true}``."""
     data = _load(payload, size)
-    t, seq, sender = _common(data, PLAY_KEYS)
+    t, seq = _common(data, PLAY_KEYS)
     if data.get("stop") is True and "gesture" not in data:
-        return PlayCommand(None, True, t, seq, sender)
+        return PlayCommand(None, True, t, seq, _sender(data))
     gesture = data.get("gesture")
     if not isinstance(gesture, str) or not GESTURE_RE.match(gesture):
         raise Rejected(Malformed.BAD_GESTURE, 'expected {"gesture": NAME} (a library name such as three or '
                                               'asl/b, not a path) or {"stop": true}')
-    return PlayCommand(gesture, False, t, seq, sender)
+    return PlayCommand(gesture, False, t, seq, _sender(data))
 
 
 def encode(data: dict[str, Any]) -> bytes:

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import secrets
+import shutil
 import socket
+import subprocess
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -18,6 +21,7 @@ TORQUE_ENABLE = 64          # XL330 control table (Protocol 2.0)
 
 needs_zenoh = pytest.mark.skipif(importlib.util.find_spec("zenoh") is None,
                                  reason="eclipse-zenoh (the [net] extra) is not installed")
+needs_openssl = pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl makes the test certificates")
 
 
 def sdk_torque(port: str, ids: Sequence[int] = IDS) -> dict[int, int | None]:
@@ -82,12 +86,12 @@ class Served:
     """``handctl serve`` in a process of its own on an emulator of the test's, on loopback."""
 
     def __init__(self, tmp_path: Path, *args: str, name: str = "h1", emulator: object = None,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, endpoint: str | None = None) -> None:
         self.tmp_path = tmp_path
         self.args = args
         self.name = name
         self.emu = emulator
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
         self.stats_path = tmp_path / f"serve-{name}.json"
         self.lines: list[str] = []
         self._ready = threading.Event()
@@ -102,7 +106,7 @@ class Served:
         self.proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, cwd=ROOT)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
-        if not self._ready.wait(60):
+        if not self._ready.wait(60) or self.proc.poll() is not None:
             self.stop()
             raise AssertionError("serve did not come up:\n" + "".join(self.lines))
         return self
@@ -137,26 +141,41 @@ class Served:
 
 
 class RawClient:
-    """A bare Zenoh peer on the served hand's keys: raw payloads out, parsed states in."""
+    """A bare Zenoh peer on the served hand's keys: raw payloads out, parsed states in. ``token`` is
+    a client token of its own for ``command`` (raw ``pose.put`` payloads carry none unless written in)."""
 
-    def __init__(self, endpoint: str, name: str = "h1") -> None:
+    def __init__(self, endpoint: str, name: str = "h1", security: object = None, wait: bool = True) -> None:
         import json
 
         from controller.live.net import open_session
         from controller.live.wire import Keys
 
         self.keys = Keys(name)
-        self.session = open_session(connect=[endpoint])
+        self.token = secrets.token_urlsafe(24)
+        self.session = open_session(connect=[endpoint], security=security)
+        self.raw: list[bytes] = []
         self.states = States()
-        self._sub = self.session.declare_subscriber(self.keys.state,
-                                                    lambda s: self.states(json.loads(s.payload.to_bytes())))
+        def on_state(sample: object) -> None:
+            data = sample.payload.to_bytes()
+            self.raw.append(data)
+            self.states(json.loads(data))
+
+        self._sub = self.session.declare_subscriber(self.keys.state, on_state)
         import zenoh
 
         # blocking, not dropping, when the link is congested: every message sent is one the server sees
         block = zenoh.CongestionControl.BLOCK
         self.pose = self.session.declare_publisher(self.keys.pose, congestion_control=block)
         self.play = self.session.declare_publisher(self.keys.play, congestion_control=block)
-        self.states.wait_for(lambda s: True)
+        if wait:
+            self.states.wait_for(lambda s: True)
+
+    def command(self, message: dict, key: str = "pose", token: str | None = None) -> None:
+        """``message`` with this client's token (or ``token``) as JSON on cmd/pose (or cmd/play)."""
+        import json
+
+        payload = json.dumps({**message, "token": token or self.token}).encode()
+        (self.pose if key == "pose" else self.play).put(payload)
 
     def close(self) -> None:
         self.session.close()
@@ -179,3 +198,25 @@ MALFORMED = [
     ("unknown_field", b'{"joints": {"index.mcp": 10}, "speed": 3}'),
     ("too_large", b'{"joints": {"index.mcp": 10}, "pad": "' + b"x" * (10 * 1024 * 1024) + b'"}'),
 ]
+
+
+def make_certs(where: Path, ca_name: str = "ca") -> dict[str, str]:
+    """A CA, a server certificate for localhost / 127.0.0.1 and a client certificate (CN policy), made
+    with openssl as docs/live.md shows; ``{ca, ca_key, server, server_key, client, client_key}``."""
+    where.mkdir(parents=True, exist_ok=True)
+    out = {k: str(where / f"{ca_name}-{k}.pem") for k in ("ca", "ca_key", "server", "server_key", "client",
+                                                           "client_key")}
+
+    def run(*cmd: str) -> None:
+        subprocess.run(["openssl", *cmd], check=True, capture_output=True, cwd=where)
+
+    ec = ("-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes")
+    run("req", "-x509", *ec, "-keyout", out["ca_key"], "-out", out["ca"], "-days", "2", "-subj", "/CN=handctl test CA")
+    for who, subj, ext in (("server", "/CN=localhost", "subjectAltName=DNS:localhost,IP:127.0.0.1"),
+                           ("client", "/CN=policy", "subjectAltName=DNS:policy\nextendedKeyUsage=clientAuth")):
+        csr, extfile = where / f"{ca_name}-{who}.csr", where / f"{ca_name}-{who}.ext"
+        extfile.write_text(ext + "\n")
+        run("req", *ec, "-keyout", out[f"{who}_key"], "-out", str(csr), "-subj", subj)
+        run("x509", "-req", "-in", str(csr), "-CA", out["ca"], "-CAkey", out["ca_key"], "-CAcreateserial",
+            "-out", out[who], "-days", "2", "-extfile", str(extfile))
+    return out

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
 import time
 
 import pytest
-from live_helpers import HAND, IDS, MALFORMED, ROOT, RawClient, Served, needs_zenoh, sdk_torque
+from live_helpers import HAND, IDS, MALFORMED, ROOT, RawClient, Served, free_port, needs_zenoh, sdk_torque
 
 from controller import Hand
 from controller.play.config import load_play_setup
@@ -46,11 +47,11 @@ def test_client_to_serve_to_wire_and_sigterm_ramps_to_rest(tmp_path):
                 # on the wire: the emulated servos hold exactly those goals
                 assert {sid: emu.servo(sid)["goal_position"] for sid in IDS} == goals
                 assert seq == 1 and hand.state().extra["counts"]["accepted"] >= 1
-                with pytest.raises(ValueError, match="no gesture named 'no-such-gesture'"):
+                with pytest.raises(ValueError, match="^unknown gesture 'no-such-gesture'$"):
                     hand.play("no-such-gesture")
                 seq = hand.play("one")                                     # waits for its end
-                assert hand.state().extra["motion"] == {"client": hand.client, "seq": seq, "gesture": "one",
-                                                        "done": True}
+                assert hand.state().extra["motion"] == {"client": hand.client, "client_id": hand.client_id,
+                                                        "seq": seq, "gesture": "one", "done": True}
             code = served.stop(signal.SIGTERM)
         assert code == 143, served.stderr
         stats = served.stats()
@@ -72,7 +73,77 @@ def test_serve_killed_with_sigkill_still_leaves_the_hand_at_rest_with_torque_off
             served.proc.kill()
             served.proc.wait()
             _wait(lambda: {emu.servo(sid)["torque_enable"] for sid in IDS} == {0})
+            served._reader.join(timeout=30)       # the loop's process shares serve's stderr: read to its end
         assert {sid: emu.servo(sid)["goal_position"] for sid in IDS} == rest
+    # the loop's process says how the run ended, in the lines play would print, and nothing else
+    err = served.stderr
+    assert "Traceback" not in err and "Error" not in err, err
+    assert "the serving process is gone" in err and "hung_up:" in err and "torque_off" in err, err
+
+
+def test_a_killed_loop_process_ends_serve_in_one_line_with_exit_3(tmp_path):
+    with Emulator(protocol="dynamixel", hand=HAND) as emu:
+        with Served(tmp_path, "--watchdog", "0", emulator=emu) as served:
+            children = _children(served.proc.pid)
+            assert children, "serve has no loop process"
+            for pid in children:
+                os.kill(pid, signal.SIGKILL)
+            code = served.proc.wait(timeout=30)
+    err = served.stderr
+    assert code == 3, err
+    assert "Traceback" not in err and "killed by signal 9" in err, err
+    after = err.split("handctl: serving", 1)[1].splitlines()[1:]
+    assert len(after) == 1, err           # after the serving line, only the one saying the loop process died
+
+
+def _children(pid):
+    out = []
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{tid}/children") as fh:
+            out += [int(x) for x in fh.read().split()]
+    return out
+
+
+def test_a_busy_port_and_a_busy_endpoint_are_one_line_and_move_nothing(tmp_path):
+    with Emulator(protocol="dynamixel", hand=HAND) as emu:
+        with Served(tmp_path, "--watchdog", "0", emulator=emu) as served:
+            base = [sys.executable, "-m", "controller", "serve", "--name", "h2", "--port", emu.port]
+            for listen, words in (("tcp/127.0.0.1:%d" % free_port(), "port busy: "),   # the pty is taken
+                                  (served.endpoint, "Address already in use")):
+                run = subprocess.run([*base, "--listen", listen], capture_output=True, text=True, cwd=ROOT,
+                                     timeout=120)
+                assert run.returncode == 1, run.stderr
+                assert words in run.stderr and run.stderr.count("\n") == 1, run.stderr
+                assert "Traceback" not in run.stderr
+            assert served.proc.poll() is None       # the first serve goes on
+
+
+def test_a_remote_states_seq_is_the_one_its_client_gave(tmp_path):
+    with Emulator(protocol="dynamixel", hand=HAND) as emu:
+        with Served(tmp_path, "--watchdog", "0", emulator=emu) as served, RawClient(served.endpoint) as raw:
+            raw.command({"joints": {"index.mcp": 12.0}, "seq": 41})
+            state = raw.states.wait_for(lambda s: s["commanded"]["index.mcp"] == 12.0)
+            assert state["seq"] == 41
+            raw.command({"joints": {"index.mcp": 14.0}, "seq": 42})
+            assert raw.states.wait_for(lambda s: s["commanded"]["index.mcp"] == 14.0)["seq"] == 42
+
+
+def test_a_flood_of_valid_commands_reaches_the_loop_coalesced(tmp_path):
+    # 10,000 valid commands as fast as Zenoh takes them: each is checked and counted, only the newest
+    # posture matters, so the loop's process gets a few hundred at most and ends at the last one
+    n = 10_000
+    with Emulator(protocol="dynamixel", hand=HAND) as emu:
+        with Served(tmp_path, "--watchdog", "0", emulator=emu) as served, RawClient(served.endpoint) as raw:
+            for k in range(1, n + 1):
+                raw.command({"joints": {"index.mcp": 10.0 + k % 7, "middle.pip": 20.0}, "seq": k})
+            raw.command({"joints": {"index.mcp": 30.0}, "seq": n + 1})
+            last = raw.states.wait_for(lambda s: s["seq"] == n + 1 and s["commanded"]["index.mcp"] == 30.0,
+                                       timeout=60)
+            assert last["commanded"]["middle.pip"] == 20.0          # merged from the commands before
+            assert last["extra"]["counts"]["accepted"] == n + 1
+        stats = served.stats()
+    assert stats["serve"]["accepted"] == n + 1
+    assert stats["serve"]["forwarded"] < n / 5, stats["serve"]
 
 
 CLIENT = """
@@ -162,17 +233,18 @@ def test_malformed_and_stale_commands_are_dropped_counted_and_said_once(tmp_path
             for _ in range(2):
                 for _, payload in MALFORMED:
                     raw.pose.put(payload)
-            raw.play.put(b'{"gesture": "no-such-gesture"}')
-            raw.pose.put(json.dumps({"joints": {"index.mcp": 33.0}, "t": time.time() - 5.0}).encode())
-            state = raw.states.wait_for(lambda s: s["extra"]["counts"]["malformed_total"] == 2 * len(MALFORMED) + 1
+            raw.command({"gesture": "no-such-gesture"}, "play")
+            raw.pose.put(json.dumps({"joints": {"index.mcp": 33.0}}).encode())      # no token: whose is it?
+            raw.command({"joints": {"index.mcp": 33.0}, "t": time.time() - 5.0})
+            state = raw.states.wait_for(lambda s: s["extra"]["counts"]["malformed_total"] == 2 * len(MALFORMED) + 2
                                         and s["extra"]["counts"]["stale"] == 1)
             assert state["seq"] == 0 and state["commanded"]["index.mcp"] == 0.0   # nothing was applied
             assert state["extra"]["writer"] is None    # not even the writer: an unknown gesture is malformed
             counts = state["extra"]["counts"]["malformed"]
             assert counts == {"too_large": 2, "not_json": 2, "not_object": 2, "unknown_field": 2,
-                              "unknown_channel": 2, "bad_value": 6, "bad_gesture": 1}
+                              "unknown_channel": 2, "bad_value": 6, "bad_gesture": 1, "no_token": 1}
             flooded = _flood(raw, state)
-            raw.pose.put(json.dumps({"joints": {"index.mcp": 33.0}, "t": time.time()}).encode())
+            raw.command({"joints": {"index.mcp": 33.0}, "t": time.time(), "seq": 1})
             after = raw.states.wait_for(lambda s: s["commanded"]["index.mcp"] == 33.0)   # and a good one still works
         stats = served.stats()
     assert after["seq"] == 1 and after["extra"]["counts"]["accepted"] == 1 and stats["serve"]["accepted"] == 1
