@@ -35,5 +35,7 @@ def test_with_rt_the_pipe_reader_runs_at_the_serving_priority() -> None:
     finally:
         with contextlib.suppress(BaseException):
             hand.close()
-        os.sched_setscheduler(0, policy, param)     # the test's own thread took the serving priority
-        os.sched_setaffinity(0, cpus)
+        for tid in [int(t) for t in os.listdir("/proc/self/task")]:   # every thread took the serving priority
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(tid, policy, param)
+                os.sched_setaffinity(tid, cpus)
