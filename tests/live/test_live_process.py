@@ -6,7 +6,8 @@ import os
 
 import pytest
 
-from controller.live.process import HandProcess
+from controller.live.process import HandProcess, StateGate
+from controller.live.state import HandState
 
 
 def _fifo_permitted() -> bool:
@@ -39,3 +40,19 @@ def test_with_rt_the_pipe_reader_runs_at_the_serving_priority() -> None:
             with contextlib.suppress(OSError):
                 os.sched_setscheduler(tid, policy, param)
                 os.sched_setaffinity(tid, cpus)
+
+
+def _state(seq: int = 0, phase: str = "running") -> HandState:
+    return HandState(t=0.0, joints={}, commanded={}, goals={}, present={}, load={}, temperature_c={}, seq=seq,
+                     phase=phase)
+
+
+def test_the_state_gate_passes_one_read_per_period_and_at_once_a_new_command():
+    gate = StateGate(50.0)             # reads every 10 ms (a 100 Hz loop), states every 20 ms
+    passed = [k for k in range(20) if gate.due(_state(), k * 0.010)]
+    assert passed == list(range(0, 20, 2))
+    gate = StateGate(50.0)
+    assert gate.due(_state(1), 0.000)
+    assert not gate.due(_state(1), 0.010)
+    assert gate.due(_state(2), 0.011)            # the first read showing command 2 goes at once
+    assert gate.due(_state(2, "stopped"), 0.012)   # and the end

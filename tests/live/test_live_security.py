@@ -250,3 +250,15 @@ def test_insecure_serves_beyond_loopback_warned_at_start_and_in_info(tmp_path):
             with Hand.connect(f"tcp/127.0.0.1:{port}", name="h1", timeout_s=20) as hand:
                 assert hand.info()["insecure"] is True
         assert f"warning: --listen {endpoint} is not encrypted" in served.stderr
+
+
+@pytest.mark.parametrize("endpoint, local", [
+    ("tcp/127.0.0.1:7447", True), ("tcp/127.0.0.2:7447", True), ("tls/localhost:7447", True),
+    ("tcp/[::1]:7447", True), ("unixsock-stream//tmp/h.sock", True), ("tcp/0.0.0.0:7447", False),
+    ("tcp/[::]:7447", False), ("tcp/192.168.1.5:7447", False), ("tls/robot.example:7447", False),
+    ("tcp/127.0.0.1.example:7447", False),
+])
+def test_only_this_machines_addresses_count_as_loopback(endpoint, local):
+    from controller.live.security import is_loopback
+
+    assert is_loopback(endpoint) is local

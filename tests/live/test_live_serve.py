@@ -108,7 +108,7 @@ def test_a_busy_port_and_a_busy_endpoint_are_one_line_and_move_nothing(tmp_path)
     with Emulator(protocol="dynamixel", hand=HAND) as emu:
         with Served(tmp_path, "--watchdog", "0", emulator=emu) as served:
             base = [sys.executable, "-m", "controller", "serve", "--name", "h2", "--port", emu.port]
-            for listen, words in (("tcp/127.0.0.1:%d" % free_port(), "port busy: "),   # the pty is taken
+            for listen, words in ((f"tcp/127.0.0.1:{free_port()}", "port busy: "),   # the pty is taken
                                   (served.endpoint, "Address already in use")):
                 run = subprocess.run([*base, "--listen", listen], capture_output=True, text=True, cwd=ROOT,
                                      timeout=120)
