@@ -129,7 +129,12 @@ class HandProcess:
                 if kind == "state":
                     self._latest, self._playing, self._handled = body
                     for listener in list(self._listeners):
-                        listener(body[0])
+                        try:
+                            listener(body[0])
+                        except Exception as err:    # a listener's bug must not stop the states
+                            with contextlib.suppress(OSError, ValueError):
+                                print(f"handctl: warning: state listener: {type(err).__name__}: {err}",
+                                      file=sys.stderr)
                 elif kind == "result":
                     self.result = body[0]
                     return
