@@ -130,10 +130,12 @@ def test_a_remote_states_seq_is_the_one_its_client_gave(tmp_path):
 
 def test_a_flood_of_valid_commands_reaches_the_loop_coalesced(tmp_path):
     # 10,000 valid commands as fast as Zenoh takes them: each is checked and counted, only the newest
-    # posture matters, so the loop's process gets a few hundred at most and ends at the last one
+    # posture matters, so the loop's process gets at most one per forwarding gap (a quarter of a
+    # 100 Hz period) and ends at the last one, with the channels of all of them
     n = 10_000
     with Emulator(protocol="dynamixel", hand=HAND) as emu:
         with Served(tmp_path, "--watchdog", "0", emulator=emu) as served, RawClient(served.endpoint) as raw:
+            started = time.monotonic()
             for k in range(1, n + 1):
                 raw.command({"joints": {"index.mcp": 10.0 + k % 7, "middle.pip": 20.0}, "seq": k})
             raw.command({"joints": {"index.mcp": 30.0}, "seq": n + 1})
@@ -142,8 +144,9 @@ def test_a_flood_of_valid_commands_reaches_the_loop_coalesced(tmp_path):
             assert last["commanded"]["middle.pip"] == 20.0          # merged from the commands before
             assert last["extra"]["counts"]["accepted"] == n + 1
         stats = served.stats()
+        elapsed = time.monotonic() - started
     assert stats["serve"]["accepted"] == n + 1
-    assert stats["serve"]["forwarded"] < n / 5, stats["serve"]
+    assert stats["serve"]["forwarded"] <= elapsed / 0.0025 + 10, (stats["serve"], elapsed)
 
 
 CLIENT = """
