@@ -40,6 +40,16 @@ from machine import StealMeter, describe  # noqa: E402
 from firmware_sim import Emulator  # noqa: E402
 
 
+def _realtime(pid: int, priority: int) -> None:
+    """A process of the rig (the emulator, this client) at SCHED_FIFO, every thread; ignored if refused."""
+    import contextlib
+
+    with contextlib.suppress(OSError):
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+
+
 def pct(values: list[float], q: float) -> float:
     s = sorted(values)
     return s[min(len(s) - 1, max(0, int(q * len(s) + 0.999999) - 1))] * 1e3
@@ -83,26 +93,42 @@ def drive(hand: Any, n: int) -> list[float]:
     return [first.seen[s] - t for s, t in sent.items() if s in first.seen]
 
 
-def latency(rates: list[float], n: int, state_hz: float) -> None:
+def latency(rates: list[float], n: int, state_hz: float, rt: bool) -> None:
     from controller import Hand
 
     print(f"command -> first state showing it, --state-hz {state_hz:g} (target p99 <= "
-          f"{1e3 / state_hz + 3:.1f} ms)")
+          f"{1e3 / state_hz + 3:.1f} ms){'; --rt, and the emulator and this client at SCHED_FIFO' if rt else ''}")
     print(f"{'rate':>6} {'path':>7} {'n':>4} {'p50 ms':>7} {'p90 ms':>7} {'p99 ms':>7} {'max ms':>7} {'p99 ok':>6}")
     for rate in rates:
         for path in ("local", "remote"):
             if path == "local":
-                with Hand.open(rate_hz=rate) as hand:
+                with Hand.open(rate_hz=rate, rt=rt) as hand:
                     lat = drive(hand, n)
             else:
-                with tempfile.TemporaryDirectory() as tmp, Emulator(protocol="dynamixel", hand=HAND) as emu, \
-                        Served(Path(tmp), "--watchdog", "0", "--rate", f"{rate:g}", "--state-hz", f"{state_hz:g}",
-                               "--max-age", "1", emulator=emu) as served, \
-                        Hand.connect(served.endpoint, name="h1", timeout_s=30) as hand:
-                    lat = drive(hand, n)
+                with tempfile.TemporaryDirectory() as tmp, Emulator(protocol="dynamixel", hand=HAND) as emu:
+                    if rt:
+                        _realtime(emu._proc.pid, 5)
+                    with Served(Path(tmp), "--watchdog", "0", "--rate", f"{rate:g}", "--state-hz", f"{state_hz:g}",
+                                "--max-age", "1", *(["--rt"] if rt else []), emulator=emu) as served, \
+                            Hand.connect(served.endpoint, name="h1", timeout_s=30) as hand:
+                        if rt:
+                            _realtime(os.getpid(), 40)
+                        try:
+                            lat = drive(hand, n)
+                        finally:
+                            if rt:
+                                _normal(os.getpid())
             ok = pct(lat, 0.99) <= 1e3 / state_hz + 3
             print(f"{rate:>6g} {path:>7} {len(lat):>4} {pct(lat, 0.5):>7.2f} {pct(lat, 0.9):>7.2f} "
                   f"{pct(lat, 0.99):>7.2f} {max(lat) * 1e3:>7.2f} {'yes' if ok else 'NO':>6}", flush=True)
+
+
+def _normal(pid: int) -> None:
+    import contextlib
+
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
 
 
 def _window(raw: RawClient, seconds: float, payloads: list[bytes] | None, per_s: int) -> tuple[int, float, int]:
@@ -129,6 +155,8 @@ def flood(seconds: float, runs: int, per_s: int, rt: bool) -> None:
           f"{'accepted':>9} {'forwarded':>9}")
     for k in range(runs):
         with tempfile.TemporaryDirectory() as tmp, Emulator(protocol="dynamixel", hand=HAND) as emu:
+            if rt:
+                _realtime(emu._proc.pid, 5)
             args = ["--watchdog", "0", "--max-age", "5"] + (["--rt"] if rt else [])
             with Served(Path(tmp), *args, emulator=emu) as served, RawClient(served.endpoint) as raw:
                 raw.states.wait_for(lambda s: s["t"] > 2.0)
@@ -152,12 +180,13 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=5.0, help="length of each flood window")
     ap.add_argument("--runs", type=int, default=2, help="flood runs")
     ap.add_argument("--per-s", type=int, default=10_000, help="valid commands a second in the flood")
-    ap.add_argument("--rt", action="store_true", help="flood: serve --rt")
+    ap.add_argument("--rt", action="store_true",
+                    help="serve --rt (Hand.open(rt=True)), the emulator (and the latency client) at SCHED_FIFO")
     args = ap.parse_args()
     steal = StealMeter().start()
     print(describe())
     if args.what in ("latency", "both"):
-        latency([float(r) for r in args.rates.split(",")], args.n, args.state_hz)
+        latency([float(r) for r in args.rates.split(",")], args.n, args.state_hz, args.rt)
     if args.what in ("flood", "both"):
         flood(args.seconds, args.runs, args.per_s, args.rt)
     share = steal.share()
