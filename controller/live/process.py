@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from controller.errors import BusFault, UserError
-from controller.live.rt import helper_priority, serving_priority
+from controller.live.rt import helper_priority, serving_niceness, serving_priority
 from controller.live.state import HandState
 from controller.play.loop import LoopConfig, LoopResult
 
@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 CHILD_SWITCH_INTERVAL_S = 0.0002
 MIN_FORWARD_GAP_S = 0.001     # at most 1,000 pose commands a second reach the loop's process
 MOTION_CACHE = 64             # gestures checked in the serving process, kept by file and mtime
+SERVING_NICE = 5              # without rt: the serving process this much nicer than the loop's
 
 StateListener = Callable[[HandState], None]
 
@@ -100,7 +101,8 @@ class HandProcess:
         With ``rt`` every thread of this process (Zenoh's too, if its session is open already)
         then takes its serving priority (``serving_priority``) before the pipe's reader starts, so
         the reader inherits it: at normal priority it could be preempted while it holds the GIL
-        unpickling a state, and a command arriving in a Zenoh thread would wait for the GIL."""
+        unpickling a state, and a command arriving in a Zenoh thread would wait for the GIL.
+        Without ``rt`` this process becomes nicer than the loop's instead (``serving_niceness``)."""
         self._proc.start()
         self._child_conn.close()
         try:
@@ -119,6 +121,8 @@ class HandProcess:
             self.forward_gap_s = max(MIN_FORWARD_GAP_S, 0.25 / self.rate_hz)
         if self._options.get("rt"):
             self.notes = serving_priority(LoopConfig().rt_priority, self._options.get("cpu"))
+        else:
+            serving_niceness(SERVING_NICE)
         self._reader.start()
         self._forwarder.start()
 

@@ -38,6 +38,20 @@ def serving_priority(loop_priority: int, loop_cpu: int | None) -> list[str]:
     return notes
 
 
+def serving_niceness(step: int) -> bool:
+    """Without ``rt``: this process's threads (Zenoh's too) ``step`` nicer than they are, so when CPUs
+    are short the loop's process (started before, at the old niceness) runs first and a flood of
+    messages costs the serving process's time, not the loop's. True if done."""
+    try:
+        for tid in _threads():
+            with contextlib.suppress(ProcessLookupError):
+                now = os.getpriority(os.PRIO_PROCESS, tid)
+                os.setpriority(os.PRIO_PROCESS, tid, min(19, now + step))
+    except (AttributeError, PermissionError, OSError):
+        return False
+    return True
+
+
 def _threads() -> list[int]:
     """This process's threads (Linux: /proc/self/task), the calling one first; [0] elsewhere."""
     try:

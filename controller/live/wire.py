@@ -14,6 +14,7 @@ the client's ``client`` label (any name, not an identity).
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -181,6 +182,12 @@ def _sender(data: dict[str, Any]) -> Sender:
     if not isinstance(token, str) or not TOKEN_RE.match(token):
         raise Rejected(Malformed.NO_TOKEN, 'expected "token": the client\'s secret (22..128 letters, digits, '
                                            '"_" or "-"; Hand.connect makes one)')
+    return _sender_of(client, token)
+
+
+@functools.lru_cache(maxsize=256)
+def _sender_of(client: str, token: str) -> Sender:
+    """A stream of commands from one client hashes its token once, not per message."""
     return Sender(client, token_digest(token), client_id(token))
 
 
