@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import random
+import subprocess
 import sys
 import tempfile
 import threading
@@ -131,26 +132,48 @@ def _normal(pid: int) -> None:
             os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
 
 
-def _window(raw: RawClient, seconds: float, payloads: list[bytes] | None, per_s: int) -> tuple[int, float, int]:
-    """(missed deadlines, loop seconds, messages sent) over one window."""
+def _window(raw: RawClient, seconds: float, flood_with: list[str] | None) -> tuple[int, float, int]:
+    """(missed deadlines, loop seconds, messages sent) over one window; ``flood_with``: the command
+    line of the flooding peer (a process of its own), None for a quiet window."""
     start = raw.states.items[-1]
     sent = 0
-    t0 = time.monotonic()
-    while (now := time.monotonic()) - t0 < seconds:
-        if payloads:
-            due = int((now - t0) * per_s)
-            while sent < due:
-                raw.pose.put(payloads[sent % len(payloads)])
-                sent += 1
-        time.sleep(0.005)
+    if flood_with is None:
+        time.sleep(seconds)
+    else:
+        run = subprocess.run(flood_with, capture_output=True, text=True, timeout=seconds + 60)
+        sent = int(run.stdout.split()[-1]) if run.returncode == 0 else 0
     time.sleep(0.2)
     end = raw.states.items[-1]
     return end["missed"] - start["missed"], end["t"] - start["t"], sent
 
 
-def flood(seconds: float, runs: int, per_s: int, rt: bool) -> None:
+def flood_child(endpoint: str, token: str, per_s: int, seconds: float) -> None:
+    """The flooding peer: valid commands at ``per_s`` for ``seconds``, then the count on stdout."""
+    import zenoh
+
+    from controller.live.net import open_session
+
+    session = open_session(connect=[endpoint])
+    pub = session.declare_publisher("handctl/h1/cmd/pose", congestion_control=zenoh.CongestionControl.BLOCK)
+    payloads = [json.dumps({"joints": {"index.mcp": 10.0 + i, "middle.pip": 20.0}, "seq": i, "token": token,
+                            "client": "flood"}).encode() for i in range(1, 21)]
+    time.sleep(0.5)
+    sent = 0
+    t0 = time.monotonic()
+    while (now := time.monotonic()) - t0 < seconds:
+        due = int((now - t0) * per_s)
+        while sent < due:
+            pub.put(payloads[sent % len(payloads)])
+            sent += 1
+        time.sleep(0.005)
+    session.close()
+    print(sent)
+
+
+def flood(seconds: float, runs: int, per_s: int, rt: bool, sender_nice: int) -> None:
     print(f"missed deadlines: quiet / {per_s:,} valid commands a second / quiet, {seconds:g} s windows"
-          f"{', --rt' if rt else ', no --rt'} (target: flood <= 1 % of its ticks)")
+          f"{', --rt' if rt else ', no --rt'}; the flooding peer a process of its own at nice {sender_nice} "
+          f"(target: flood <= 1 % of its ticks)")
     print(f"{'run':>3} {'rate':>5} {'quiet before':>13} {'flood':>13} {'quiet after':>13} {'sent/s':>8} "
           f"{'accepted':>9} {'forwarded':>9}")
     for k in range(runs):
@@ -160,10 +183,9 @@ def flood(seconds: float, runs: int, per_s: int, rt: bool) -> None:
             args = ["--watchdog", "0", "--max-age", "5"] + (["--rt"] if rt else [])
             with Served(Path(tmp), *args, emulator=emu) as served, RawClient(served.endpoint) as raw:
                 raw.states.wait_for(lambda s: s["t"] > 2.0)
-                payloads = [json.dumps({"joints": {"index.mcp": 10.0 + i, "middle.pip": 20.0}, "seq": i,
-                                        "token": raw.token, "client": "flood"}).encode() for i in range(1, 21)]
-                rows = [_window(raw, seconds, None, 0), _window(raw, seconds, payloads, per_s),
-                        _window(raw, seconds, None, 0)]
+                child = ["nice", "-n", str(sender_nice), sys.executable, __file__, "--flood-child", served.endpoint,
+                         raw.token, str(per_s), f"{seconds:g}"]
+                rows = [_window(raw, seconds, None), _window(raw, seconds, child), _window(raw, seconds, None)]
                 accepted = raw.states.items[-1]["extra"]["counts"]["accepted"]
             stats = served.stats()
         cells = [f"{m:>4} {100 * m / max(1, span * stats['target_hz']):5.2f} %" for m, span, _ in rows]
@@ -180,15 +202,21 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=5.0, help="length of each flood window")
     ap.add_argument("--runs", type=int, default=2, help="flood runs")
     ap.add_argument("--per-s", type=int, default=10_000, help="valid commands a second in the flood")
+    ap.add_argument("--sender-nice", type=int, default=0, help="flood: the niceness of the flooding peer")
+    ap.add_argument("--flood-child", nargs=4, help=argparse.SUPPRESS)
     ap.add_argument("--rt", action="store_true",
                     help="serve --rt (Hand.open(rt=True)), the emulator (and the latency client) at SCHED_FIFO")
     args = ap.parse_args()
+    if args.flood_child:
+        endpoint, token, per_s, seconds = args.flood_child
+        flood_child(endpoint, token, int(per_s), float(seconds))
+        return 0
     steal = StealMeter().start()
     print(describe())
     if args.what in ("latency", "both"):
         latency([float(r) for r in args.rates.split(",")], args.n, args.state_hz, args.rt)
     if args.what in ("flood", "both"):
-        flood(args.seconds, args.runs, args.per_s, args.rt)
+        flood(args.seconds, args.runs, args.per_s, args.rt, args.sender_nice)
     share = steal.share()
     if share is not None:
         print(f"cpu steal during the run: {share:.1%}; load average {os.getloadavg()[0]:.2f}")
