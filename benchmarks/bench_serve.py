@@ -190,7 +190,7 @@ def flood(seconds: float, runs: int, per_s: int, rt: bool, sender_nice: int) -> 
             stats = served.stats()
         cells = [f"{m:>4} {100 * m / max(1, span * stats['target_hz']):5.2f} %" for m, span, _ in rows]
         print(f"{k + 1:>3} {stats['target_hz']:>5g} {cells[0]:>13} {cells[1]:>13} {cells[2]:>13} "
-              f"{rows[1][2] / seconds:>8.0f} {accepted:>9} {stats['serve']['forwarded']:>9}", flush=True)
+              f"{rows[1][2] / seconds:>8.0f} {accepted:>9} {stats['serve'].get('forwarded', '-'):>9}", flush=True)
 
 
 def main() -> int:
