@@ -95,14 +95,15 @@ def test_the_writer_cannot_be_taken_by_copying_what_the_state_shows(tmp_path):
             assert errors == []
             assert {s["extra"]["writer_id"] for s in after} == {hand.client_id}
             assert max(s["commanded"]["index.mcp"] for s in raw.states.items) == 20.0
-            assert hand.state().extra["refused"]["client_id"] == raw_id(raw)
+            # the refusals named the intruder's own fingerprints (cmd/pose and cmd/play may come in either order)
+            assert hand.state().extra["refused"]["client_id"] in {raw_id(raw.token), raw_id(forged)}
     assert not any(hand._token.encode() in payload for payload in raw.raw)      # the secret never shown
 
 
-def raw_id(raw):
+def raw_id(token):
     from controller.live.wire import client_id
 
-    return client_id(raw.token)
+    return client_id(token)
 
 
 def test_cmd_play_reads_no_file_a_peer_names_and_says_nothing_of_one(tmp_path):
