@@ -175,7 +175,6 @@ def _serve(args: argparse.Namespace, security: Any, endings: Any) -> int:
                            state_hz=args.state_hz, watchdog_s=args.watchdog, max_age_s=args.max_age,
                            takeover=args.takeover, scouting=args.scout, gestures=tuple(args.gestures),
                            insecure=bool(open_to))
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:   # first: a bad endpoint, a port in use or a TLS mistake moves nothing
         session: Any = open_session(options.listen, options.connect, options.scouting, security=security,
                                     serve_keys=Keys(options.name))
@@ -193,6 +192,7 @@ def _run_hand(args: argparse.Namespace, options: Any, session: Any, endings: Any
     from controller.live.server import Server
     from controller.play.ending import Ending
 
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     endings.settle()   # from here a stop signal ends the run through the hand's own ramp to rest
     hand = HandProcess({"hand": args.hand, "port": args.port, "protocol": args.protocol, "rate_hz": args.rate,
                         "calibration": args.calibration, "feedback_every": args.feedback_every,
