@@ -44,12 +44,17 @@ class Hand:
             raise RuntimeError("Hand.handle_signals() must be called from the main thread")
 
     @staticmethod
-    def connect(endpoint: str, name: str = "hand", timeout_s: float = 10.0) -> RemoteHand:
+    def connect(endpoint: str, name: str = "hand", timeout_s: float = 10.0, *, stale_s: float | None = None,
+                user: str | None = None, password: str | None = None, tls_ca: str | None = None,
+                tls_cert: str | None = None, tls_key: str | None = None,
+                zenoh_config: str | None = None) -> RemoteHand:
         """A hand that ``handctl serve --name NAME`` drives, reached at a Zenoh ``endpoint``
-        (``tcp/127.0.0.1:7447``). Needs the [net] extra."""
+        (``tcp/127.0.0.1:7447``, ``tls/host:7447``), with the credentials that serve asks for
+        (docs/live.md, "Security"). Needs the [net] extra."""
         from controller.live.remote import RemoteHand
 
-        return RemoteHand.connect(endpoint, name, timeout_s)
+        return RemoteHand.connect(endpoint, name, timeout_s, stale_s=stale_s, user=user, password=password,
+                                  tls_ca=tls_ca, tls_cert=tls_cert, tls_key=tls_key, zenoh_config=zenoh_config)
 
     # -- the API -----------------------------------------------------------------------------------
     def set_pose(self, joints: Mapping[str, float], duration: float | None = None) -> int:
