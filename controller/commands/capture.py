@@ -10,13 +10,14 @@ turns the recording into a gesture file.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from typing import TYPE_CHECKING
 
+from controller.commands._flags import bounded
 from controller.commands._teleop import add_chain_flags, add_source_flags, camera_spec, settings_of, source_of
 from controller.errors import UserError
+from controller.formats.bounds import CAMERA_INDEX, RUN_S
 
 if TYPE_CHECKING:
     from controller.teleop.frames import Clip
@@ -56,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
     from controller.teleop.pipeline import process_clip
 
     kind, where = source_of(args)
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise UserError(f"--duration must be a positive number of seconds, got {args.duration:g}")
+    bounded(args.duration, RUN_S, "--duration", " s")
+    bounded(args.camera, CAMERA_INDEX, "--camera")
     safe_write.check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     if args.save_landmarks:
         if kind == "clip":

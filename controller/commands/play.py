@@ -12,8 +12,10 @@ import json
 import sys
 from typing import Any
 
+from controller.commands._flags import bounded
 from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
+from controller.formats.bounds import CPU_INDEX, FEEDBACK_EVERY, REPEATS
 
 SPEED_MIN, SPEED_MAX = 0.01, 100.0   # --speed: slower makes a run last days, faster outruns every servo
 
@@ -76,10 +78,9 @@ def _check_flags(args: argparse.Namespace) -> None:
     if args.rate is not None and not 0 < args.rate <= 10_000:
         raise UserError(f"--rate must be in (0, 10000] Hz, got {args.rate:g}")
     check_speed(args.speed)
-    if args.loop is not None and args.loop < 0:
-        raise UserError(f"--loop must be >= 0 (0 = until stopped), got {args.loop}")
-    if args.feedback_every is not None and args.feedback_every < 1:
-        raise UserError(f"--feedback-every must be >= 1, got {args.feedback_every}")
+    bounded(args.loop, REPEATS, "--loop")
+    bounded(args.feedback_every, FEEDBACK_EVERY, "--feedback-every", " ticks")
+    bounded(args.cpu, CPU_INDEX, "--cpu")
     if args.baud is not None and args.baud <= 0:
         raise UserError(f"--baud must be > 0, got {args.baud}")
     if args.cpu is not None and not args.rt:

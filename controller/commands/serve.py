@@ -18,8 +18,10 @@ import os
 import sys
 from typing import Any
 
+from controller.commands._flags import bounded
 from controller.commands._viewer import add_view_flags
 from controller.errors import EXIT_BUS_FAULT, BusFault, UserError
+from controller.formats.bounds import CPU_INDEX, FEEDBACK_EVERY
 
 SWITCH_INTERVAL_S = 0.0002   # the loop thread waits at most about this long for the GIL (Python's default: 5 ms)
 
@@ -98,8 +100,8 @@ def _check_flags(args: argparse.Namespace) -> Any:
         raise UserError(f"--state-hz must be in (0, 1000], got {args.state_hz:g}")
     if not 0 <= args.watchdog <= 3600:
         raise UserError(f"--watchdog must be in [0, 3600] s (0 = off), got {args.watchdog:g}")
-    if args.feedback_every is not None and args.feedback_every < 1:
-        raise UserError(f"--feedback-every must be >= 1, got {args.feedback_every}")
+    bounded(args.feedback_every, FEEDBACK_EVERY, "--feedback-every", " ticks")
+    bounded(args.cpu, CPU_INDEX, "--cpu")
     if args.cpu is not None and not args.rt:
         raise UserError("--cpu only applies with --rt")
     if not 0 < args.max_age <= 3600:

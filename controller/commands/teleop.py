@@ -10,15 +10,16 @@ filter's delay; the same numbers end the run. Exit codes as `play`.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from controller.commands._flags import bounded
 from controller.commands._teleop import add_chain_flags, add_source_flags, camera_spec, settings_of, source_of
 from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
+from controller.formats.bounds import CAMERA_INDEX, RUN_S
 from controller.play.status import StatusLine, StatusSnapshot
 
 EPILOG = """\
@@ -105,8 +106,8 @@ def stamp_writes(bus: Any, on_wire: Callable[[], None]) -> None:
 def _check_flags(args: argparse.Namespace) -> None:
     if args.rate is not None and not 0 < args.rate <= 10_000:
         raise UserError(f"--rate must be in (0, 10000] Hz, got {args.rate:g}")
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise UserError(f"--duration must be a positive number of seconds, got {args.duration:g}")
+    bounded(args.duration, RUN_S, "--duration", " s")
+    bounded(args.camera, CAMERA_INDEX, "--camera")
     if args.baud is not None and args.baud <= 0:
         raise UserError(f"--baud must be > 0, got {args.baud}")
     if args.record:

@@ -83,7 +83,12 @@ SERVO_TICKS = Bound("servo position", "ticks", -1_048_575, 1_048_575)   # Dynami
 TRAVEL_TURNS = Bound("servo travel", "turns", 0.0, 16.0, lo_open=True)  # between a servo's calibrated limits
 RATIO_RAD_PER_DEG = Bound("ratio", "rad/deg", 0.0, 1.0, lo_open=True)   # a 1:1 servo: motor rad per joint degree
 PORT = Bound("port", "", 1, 65535)
+# --- counts and indices given on the command line
+REPEATS = Bound("repeat count", "", 0, 1_000_000)                 # play --loop N (0: until stopped)
+FEEDBACK_EVERY = Bound("feedback interval", "ticks", 1, 1000)     # play, serve --feedback-every K
+CPU_INDEX = Bound("CPU index", "", 0, 4095)                       # play, serve --cpu (Linux's CPU numbers)
+CAMERA_INDEX = Bound("camera index", "", 0, 63)                   # capture, teleop --camera N (/dev/videoN)
 
 # Every bound above, for the docs' table and its test.
 ALL: tuple[Bound, ...] = (HOLD_S, RUN_S, TRANSITION_S, CLIP_S, TIME_S, RATE_HZ, FPS, SPEED, JOINT_DEG, SERVO_TICKS,
-                          TRAVEL_TURNS, RATIO_RAD_PER_DEG, PORT)
+                          TRAVEL_TURNS, RATIO_RAD_PER_DEG, PORT, REPEATS, FEEDBACK_EVERY, CPU_INDEX, CAMERA_INDEX)

@@ -296,3 +296,20 @@ def test_every_bound_is_in_the_docs_table() -> None:
     for b in bounds.ALL:
         assert f"`{b.what}`" in section, b.what
         assert f"{b.hi:,g}" in section or f"{b.hi:g}" in section or f"{int(b.hi):,}" in section, (b.what, b.hi)
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (["play", "gestures/three.yaml", "--rt", "--cpu", str(10**22)], "--cpu must be within 0 <= --cpu <= 4095"),
+    (["play", "gestures/three.yaml", "--loop", str(10**22)], "--loop must be within 0 <= --loop <= 1e+06"),
+    (["play", "gestures/three.yaml", "--feedback-every", str(10**22)], "--feedback-every must be within 1"),
+    (["serve", "--cpu", "-1"], "--cpu must be within 0 <= --cpu <= 4095"),
+    (["teleop", "clip.csv", "--camera", "0", "--duration", "1e308"], "--duration must be within 0 < --duration <= 86400"),
+    (["capture", "--camera", "99999", "--out", "x.csv"], "--camera must be within 0 <= --camera <= 63"),
+], ids=["play-cpu", "play-loop", "play-feedback", "serve-cpu", "teleop-duration", "capture-camera"])
+def test_count_and_index_flags_have_a_maximum(args, words) -> None:
+    """A count or an index no hand needs is one line and exit 1, before anything starts (a --cpu of
+    10**22 was an OverflowError traceback, a --loop of 10**22 a run without end)."""
+    proc = run_cli(*args)
+    assert proc.returncode == 1, proc.stderr
+    assert words in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
