@@ -134,6 +134,12 @@ class SimBus:
         now = self.t_phys
         faults = self.faults if self.faults is not None and self.faults.faults else None
         servos = self.servos
+        if faults is not None:
+            for cut in faults.power_cycles(now):
+                for s in servos:
+                    if cut.applies(s.id):
+                        s.power_cycle(now, cut.duration)
+                        self.note(f"servo {s.id}: power cycle ({cut.text})")
         olds = [s.q for s in servos]
         for s in servos:
             if faults is not None:

@@ -23,6 +23,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ids", default=None, help="servo ids: 1-15 or 1,3,5-7")
     p.add_argument("--baud", type=int, default=1_000_000, help="servo baud rate (default 1000000)")
     p.add_argument("--hand", default=None, help="hand config (configs/hand.yaml): servos + simulated hand")
+    p.add_argument("--calibration", default=None,
+                   help="with --hand: place every shaft in this calibration's frame, just powered on "
+                        "(handctl's YAML or LeRobot's JSON; default: the one the hand config names)")
     p.add_argument("--link", default=None, help="also make a symlink to the pty at this path")
     p.add_argument("--faults", default=None, help="fault spec, e.g. 'drop:id=3,rate=0.2;vanish:id=5,at=1,for=0.5'")
     p.add_argument("--seed", type=int, default=0, help="random seed for faults (default 0)")
@@ -46,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         opts = SimOptions(protocol=args.protocol, model=args.model,
                           ids=parse_id_list(args.ids, args.protocol) if args.ids else [], baud=args.baud,
-                          hand=args.hand,
+                          hand=args.hand, calibration=args.calibration,
                           link=args.link, faults=args.faults, seed=args.seed, trace=args.trace,
                           wire_timing=args.wire_timing, strict_baud=not args.any_baud,
                           plant=Plant(args.plant) if args.plant else default_plant(args.hand is not None),

@@ -19,7 +19,7 @@ def set_register(server: Any, servo_id: int, name: str, value: float) -> None:
     """Poke a register (no access checks) or a physical quantity, for tests."""
     s = _servo(server, servo_id)
     if name == "present_position":
-        s.q = float(value)
+        s.q = float(value) + s.origin      # the shaft where Present Position reads `value`
         s.traj_x = s.q
     elif name == "hardware_error_status" or name == "status":
         s.hw_error = int(value)

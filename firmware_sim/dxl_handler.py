@@ -104,13 +104,13 @@ def _unicast(bus: SimBus, s: Servo, inst: int, p: bytes) -> tuple[int, bytes]:
         _action(bus, s)
         return 0, b""
     if inst == c.CLEAR:
+        if not s.supports_clear:
+            return c.ERR_INSTRUCTION, b""
         if len(p) != 5 or p[1:] != b"\x44\x58\x4c\x22" or p[0] != 0x01:
             return c.ERR_DATA_RANGE if len(p) == 5 else c.ERR_DATA_LENGTH, b""
         if s.torque_on and abs(s.vel) > 0:
             return c.ERR_RESULT_FAIL, b""
-        s.q = float(round(s.q) % s.ticks_per_rev)
-        s.traj_x = s.q
-        s.publish()
+        s.clear_multi_turn()               # the count restarts; the shaft does not move
         return 0, b""
     return c.ERR_INSTRUCTION, b""
 

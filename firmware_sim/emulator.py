@@ -82,12 +82,14 @@ class Emulator:
                  faults: str | None = None, seed: int = 0, wire_timing: bool = False,
                  baud: int = 1_000_000, link: str | None = None, trace: str | os.PathLike | None = None,
                  step_mode: bool = False, strict_baud: bool = True, plant: Plant | str | None = None,
-                 objects: Iterable[str] = (), side: str | None = None) -> None:
+                 objects: Iterable[str] = (), side: str | None = None,
+                 calibration: str | os.PathLike | None = None) -> None:
         if protocol not in ("dynamixel", "feetech"):
             raise ValueError(f"protocol {protocol!r}, expected dynamixel or feetech")
         self.options = SimOptions(
             protocol=protocol, model=model, ids=SimOptions.normalize_ids(ids, protocol),
             baud=int(baud), hand=os.fspath(hand) if hand is not None else None, link=link,
+            calibration=os.fspath(calibration) if calibration is not None else None,
             faults=faults, seed=int(seed), trace=os.fspath(trace) if trace is not None else None,
             wire_timing=bool(wire_timing), step_mode=bool(step_mode), strict_baud=bool(strict_baud),
             plant=Plant(plant) if plant is not None else default_plant(hand is not None),

@@ -14,6 +14,8 @@ servos), `rate` (probability per reply, default 1), a time window `at` (s from s
 Servo faults:
   vanish     the servo is off the bus (no replies, ignores writes) during at..at+for   vanish:id=5,at=1.0,for=0.5
   stuck      the shaft does not move                     stuck:id=3,at=2
+  power-cycle  the servos lose power at `at` for `for` s (default: only the boot): torque off, RAM
+             to defaults, the turn count lost (Present Position back within one turn)   power-cycle:at=2
 Hand faults (need --hand):
   spasm      joint stiffness × gain between from..to degrees   spasm:joint=index.pip,from=40,to=70,gain=20
   snap       the servo's tendon snaps at `at`: load falls to zero, the joint goes limp   snap:id=6,at=1.5
@@ -29,7 +31,7 @@ from firmware_sim import ids
 from firmware_sim.yamlfile import SimConfigError
 
 REPLY_KINDS = ("drop", "crc", "truncate", "garbage", "late")
-SERVO_KINDS = ("vanish", "stuck")
+SERVO_KINDS = ("vanish", "stuck", "power-cycle")
 HAND_KINDS = ("spasm", "snap")
 KINDS = REPLY_KINDS + SERVO_KINDS + HAND_KINDS
 
@@ -41,10 +43,11 @@ _KEYS = {
     "late": {"id", "rate", "at", "for", "count", "every", "ms"},
     "vanish": {"id", "at", "for"},
     "stuck": {"id", "at", "for"},
+    "power-cycle": {"id", "at", "for"},
     "spasm": {"joint", "from", "to", "gain", "at", "for"},
     "snap": {"id", "channel", "at"},
 }
-_REQUIRED = {"vanish": {"id"}, "stuck": {"id"}, "spasm": {"joint", "from", "to"}}
+_REQUIRED = {"vanish": {"id"}, "stuck": {"id"}, "spasm": {"joint", "from", "to"}, "power-cycle": {"at"}}
 
 
 def _bad(msg: str) -> SimConfigError:
@@ -126,6 +129,8 @@ def parse_fault(text: str, seed: int, index: int) -> Fault:
     if missing:
         raise _bad(f"{kind}: missing {', '.join(sorted(missing))} in {text!r}")
     f = Fault(kind=kind, text=text, rng=random.Random(f"{seed}:{index}:{text}"))
+    if kind == "power-cycle":
+        f.duration = 0.0                 # off only for the boot, unless `for` says longer
     _set_window(f, params)
     _set_counts(f, params)
     _set_hand(f, params)
@@ -232,6 +237,13 @@ class FaultSet:
 
     def stuck(self, servo_id: int, t: float) -> bool:
         return bool(self.faults) and self._servo_fault("stuck", servo_id, t)
+
+    def power_cycles(self, t: float) -> list[Fault]:
+        """Power cycles due by ``t`` that have not happened yet (each happens once)."""
+        due = [f for f in self.faults if f.kind == "power-cycle" and not f.fired and t >= f.at]
+        for f in due:
+            f.fired = 1
+        return due
 
     def spasms(self, t: float) -> list[Fault]:
         return [f for f in self.faults if f.kind == "spasm" and f.active(t)]

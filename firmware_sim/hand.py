@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from firmware_sim.calibration import read_calibration
 from firmware_sim.yamlfile import LineMap, SimConfigError, line_of, load_yaml
 
 if TYPE_CHECKING:
@@ -438,14 +439,15 @@ def _num(m: Any, key: str, source: str, what: str, default: float | None = None)
     return float(v)
 
 
-def load_hand_sim(path: str | Path) -> TendonHand:
-    """Build the simulated hand from a hand config (and its calibration file, if any)."""
+def load_hand_sim(path: str | Path, calibration: str | Path | None = None) -> TendonHand:
+    """Build the simulated hand from a hand config and its calibration file (the one the config
+    names, if any, or ``calibration``: handctl's or LeRobot's, ``firmware_sim.calibration``)."""
     source = str(path)
     data = load_yaml(path)
     if not isinstance(data, dict):
         raise SimConfigError("hand config: expected a mapping at the top", source, 1)
     fingers = _read_fingers(data, source)
-    tendons = _read_servos(data, Path(path), fingers.joints, source)
+    tendons = _read_servos(data, Path(path), fingers.joints, source, calibration)
     raw_bus = data.get("bus")
     bus = raw_bus if isinstance(raw_bus, dict) else {}
     protocol = bus.get("protocol")
@@ -500,14 +502,15 @@ def _read_fingers(data: Any, source: str) -> _Fingers:
     return out
 
 
-def _read_servos(data: Any, path: Path, joints: dict[str, Joint], source: str) -> list[Tendon]:
+def _read_servos(data: Any, path: Path, joints: dict[str, Joint], source: str,
+                 calibration: str | Path | None = None) -> list[Tendon]:
     """One tendon per entry of `servos.list` (a 1:1 or coupled servo as a tendon too)."""
     servos = data.get("servos")
     if not isinstance(servos, dict) or not isinstance(servos.get("list"), list):
         raise SimConfigError("hand config has no `servos.list`; expected the servos to simulate "
                              "(id, channel, routing per servo)", source, getattr(servos, "line", None) or 1)
     defaults = servos.get("defaults") or {}
-    calib = _load_calibration(data, path)
+    calib = read_calibration(calibration) if calibration is not None else _load_calibration(data, path)
     tendons: list[Tendon] = []
     seen: set[int] = set()
     for entry in servos["list"]:
@@ -701,19 +704,11 @@ def _fraction(value: Any) -> float | None:
 
 
 def _load_calibration(data: Any, path: Path) -> dict[int, dict[str, float]]:
+    """The calibration the hand config names (relative to it); none if it names none or it is missing."""
     ref = data.get("calibration")
     if not ref:
         return {}
     cpath = (path.parent / str(ref)) if not Path(str(ref)).is_absolute() else Path(str(ref))
     if not cpath.is_file():
         return {}
-    cal = load_yaml(cpath)
-    servos = cal.get("servos") if isinstance(cal, dict) else None
-    out: dict[int, dict[str, float]] = {}
-    if isinstance(servos, dict):
-        for sid, spec in servos.items():
-            if isinstance(spec, dict) and "zero_ticks" in spec:
-                where = f"calibration servo {sid}"
-                out[int(sid)] = {k: _num(spec, k, str(cpath), where) for k in
-                                 ("zero_ticks", "min_ticks", "max_ticks", "ratio_rad_per_deg") if k in spec}
-    return out
+    return read_calibration(cpath)

@@ -47,6 +47,7 @@ class SimOptions:
     ids: list[int] = field(default_factory=list)
     baud: int = 1_000_000
     hand: str | None = None
+    calibration: str | None = None                      # the shafts' frame (default: the hand's own file)
     link: str | None = None
     faults: str | None = None
     seed: int = 0

@@ -68,8 +68,12 @@ def build_bus(opts: SimOptions) -> SimBus:
         raise SimConfigError("--object needs --plant mujoco (the quasi-static plant has no contact)")
     if opts.plant is Plant.MUJOCO and not opts.hand:
         raise SimConfigError("--plant mujoco needs --hand (the MuJoCo model is built from the hand config)")
+    if opts.calibration and not opts.hand:
+        raise SimConfigError("--calibration needs --hand (it places the hand's servos)")
+    if opts.calibration and not os.path.isfile(opts.calibration):
+        raise SimConfigError(f"--calibration {opts.calibration}: no such file")
     if opts.hand:
-        hand = load_hand_sim(opts.hand)
+        hand = load_hand_sim(opts.hand, opts.calibration)
         if opts.plant is Plant.MUJOCO:
             hand = _mujoco_hand(hand, opts)
         protocol = opts.protocol or hand.protocol or "dynamixel"
@@ -97,6 +101,8 @@ def build_bus(opts: SimOptions) -> SimBus:
             raise SimConfigError(f"--baud {opts.baud}: {exc}") from None
     if hand is not None:
         hand.place(servos)
+    for s in servos:
+        s.power_on()                       # just powered on: Present Position within one turn
     return SimBus(protocol, servos, clock, hand=hand, faults=faults)
 
 

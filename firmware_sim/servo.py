@@ -5,6 +5,12 @@ through `check_write` (access, EEPROM lock, range, limit, split-register rules) 
 (side effects: torque on, ID and baud changes, goal clamping). Register values the physics needs
 are cached as numbers after every write (`_cache`), so a physics step never decodes bytes. Physics
 state (shaft, profile, torque, temperature) is published into the image by `publish()`.
+
+Frames (X series, docs/firmware_sim.md "Position frames"): the shaft `q` lives in the hand's frame
+(continuous ticks, the frame of the hand config's calibration). The servo reports Present Position
+= q − `origin`, where `origin` = the turn count's base (a whole number of turns, set so that Present
+Position lies within one turn at power-on, Reboot, a switch to Position Control Mode, torque on in
+that mode and Clear Multi-Turn) minus Homing Offset(20); Goal Position is in the same frame.
 """
 from __future__ import annotations
 
@@ -54,7 +60,9 @@ _CACHED = frozenset({
     "goal_position", "min_position_limit", "max_position_limit", "temperature_limit", "velocity_limit",
     "profile_velocity", "profile_acceleration", "goal_velocity", "goal_current", "goal_pwm",
     "moving_threshold", "shutdown", "acceleration", "unloading_condition", "overload_torque",
-    "protection_time", "current_limit", "pwm_limit", "torque_limit", "max_torque_limit"})
+    "protection_time", "current_limit", "pwm_limit", "torque_limit", "max_torque_limit", "homing_offset"})
+JOINT_MODE_HOMING = 1024     # Position Control Mode ignores a Homing Offset beyond this (e-manual, Homing Offset(20))
+CLEAR_FIRMWARE = 42          # the Clear instruction: X series with firmware v42 or above (e-manual, Protocol 2.0)
 
 
 def _publisher(table: ControlTable) -> Publisher:
@@ -100,6 +108,13 @@ class Servo:
         self.stuck = False             # fault: the shaft does not move
         self.limited = False           # the shaft was held back by its torque limit this step
         self.tick_ms = 0.0
+        # X-series frames: Present Position = q - origin (module docstring); Feetech: origin 0
+        self.frames = self.dxl and "homing_offset" in table.registers and "extended_position" in table.operating_modes
+        self.turn_base = 0             # ticks: whole turns counted since power-on
+        self.homing = 0                # the Homing Offset in effect (0 when the mode ignores it)
+        self.origin = 0.0              # shaft ticks where Present Position reads 0
+        self.supports_clear = self.dxl and table.firmware_version >= CLEAR_FIRMWARE
+        self.mode: int | None = None
         self._inv_unit_v = 1.0 / self.unit_v
         self._current_scale = p["stall_current_ma"] / p["current_unit_ma"]
         self._volts = round(p["nominal_voltage_v"] / p["voltage_unit_v"])
@@ -153,10 +168,15 @@ class Servo:
         self.return_delay_s = self.get("return_delay_time") * 2e-6
         self.status_return_level = self.get("status_return_level")
         self.torque_on = self.get("torque_enable") != 0
+        before = self.mode
         self.mode = self._opt("operating_mode", self.table.operating_modes["position"])
         # a mode number the table does not name drives like position mode, without the limit clamp
         self.drive = self.table.drives.get(self.mode)
-        self._limited_mode = self.drive is Drive.POSITION     # goal clamped to the position limits
+        self._limited_mode = self.drive is Drive.POSITION     # goal within the position limits
+        if self.frames:
+            if before is not None and before != self.mode and self.drive is Drive.POSITION:
+                self._rebase()             # a switch to Position Control Mode: back within one turn
+            self._set_origin()
         self.goal = self.get("goal_position")
         self.pos_min = self.get("min_position_limit")
         self.pos_max = self.get("max_position_limit")
@@ -190,6 +210,37 @@ class Servo:
             self.overload_hold = self._opt("protection_time", 200) * 0.01
         self.tlimit = self._torque_limit()
         self.backdrive_nm = p.get("backdrive_fraction", 0.25) * self.stall_nm
+
+    # --- frames (X series) ------------------------------------------------------------------
+    def _rebase(self) -> None:
+        """The turn count starts again: Present Position (before the offset) within one turn."""
+        if not self.frames:
+            return
+        q = round(self.q)
+        self.turn_base = q - q % self.ticks_per_rev
+        self._set_origin()
+
+    def _set_origin(self) -> None:
+        offset = self.get("homing_offset") if self.frames else 0
+        if self.drive is Drive.POSITION and abs(offset) > JOINT_MODE_HOMING:
+            offset = 0                     # ignored in Position Control Mode
+        self.homing = offset
+        self.origin = float(self.turn_base - offset) if self.frames else 0.0
+
+    def power_on(self) -> None:
+        """Power on with the shaft where it is: Present Position within one turn."""
+        self._rebase()
+        self.publish()
+
+    def clear_multi_turn(self) -> None:
+        """Clear (0x10, option 0x01): Present Position back within one turn; the shaft stays."""
+        self._rebase()
+        self._last_sig = None
+        self.publish()
+
+    def present_ticks(self) -> int:
+        """What Present Position reports now."""
+        return round(self.q - self.origin)
 
     def refresh_params(self) -> None:
         """Re-read every cached register (after a raw poke)."""
@@ -234,7 +285,15 @@ class Servo:
                 return W_RANGE
             if reg.limit is not None and abs(value) > self._written_or_current(reg.limit, addr, data):
                 return W_LIMIT
+            if reg is self._goal_reg and self._refuses_goal(value):
+                return W_LIMIT
         return W_OK
+
+    def _refuses_goal(self, value: int) -> bool:
+        """Dynamixel Position Control Mode takes a goal only within Min..Max Position Limit (Data
+        Limit Error otherwise); Feetech clamps it instead (``_clamp_goal``)."""
+        return (self.dxl and self._limited_mode and self.pos_min <= self.pos_max
+                and not self.pos_min <= value <= self.pos_max)
 
     def _locked(self) -> bool:
         return "lock" in self.table.registers and self.get("lock") != 0
@@ -265,6 +324,7 @@ class Servo:
             data = data[:i] + b"\x00" + data[i + 1:]
             result = W_FAIL
         was_on = self.torque_on
+        origin = self.origin
         self.mem[addr:end] = data
         plan = self.table.write_plan(addr, end - addr)        # a checked write: its range is in the table
         regs = plan[0] if plan is not None else ()
@@ -274,6 +334,8 @@ class Servo:
             self._on_torque_on()
         if addr <= goal.addr < end:
             self._clamp_goal()
+        if self.origin != origin:
+            self.publish()                 # Present Position moved with the frame
         return result
 
     def try_write(self, addr: int, data: bytes) -> int:
@@ -287,10 +349,15 @@ class Servo:
                     value = -(value & ~self._g_bit)
             if not self._g_min <= value <= self._g_max:
                 return W_RANGE
+            if self._limited_mode and not self.pos_min <= value <= self.pos_max and self.pos_min <= self.pos_max:
+                if self.dxl:
+                    return W_LIMIT
+                self.mem[addr:addr + self._g_size] = data
+                self.goal = value
+                self._clamp_goal()
+                return W_OK
             self.mem[addr:addr + self._g_size] = data
             self.goal = value
-            if self._limited_mode and not self.pos_min <= value <= self.pos_max and self.pos_min <= self.pos_max:
-                self._clamp_goal()
             return W_OK
         result = self.check_write(addr, data)
         return result if result != W_OK else self.apply_write(addr, data)
@@ -301,26 +368,31 @@ class Servo:
             return self.try_write(addr, packet[at:at + 4])
         if not self._g_min <= value <= self._g_max:
             return W_RANGE
+        if self._limited_mode and not self.pos_min <= value <= self.pos_max and self.pos_min <= self.pos_max:
+            return W_LIMIT                  # X series only (4-byte goals): refused, as a unicast write is
         self.mem[addr:addr + 4] = packet[at:at + 4]
         self.goal = value
-        if self._limited_mode and not self.pos_min <= value <= self.pos_max and self.pos_min <= self.pos_max:
-            self._clamp_goal()
         return W_OK
 
     def _on_torque_on(self) -> None:
-        """Torque on: the profile starts where the shaft is and goal := present (no jump)."""
+        """Torque on: the profile starts where the shaft is and goal := present (no jump). In
+        Position Control Mode the turn count starts again (Present Position within one turn)."""
+        if self.drive is Drive.POSITION:
+            self._rebase()
         self.traj_x = self.q
         self.traj_v = 0.0
-        self._set("goal_position", round(self.q))
-        self.goal = round(self.q)
+        present = self.present_ticks()
+        self._set("goal_position", present)
+        self.goal = present
         if not self.dxl and self.hw_error:
             # Feetech: re-enabling torque clears the latched alarm once its cause has gone
             self.hw_error &= HW_OVERHEAT if self.temp_c > self.temp_limit else 0
             self.overload_s = 0.0
 
     def _clamp_goal(self) -> None:
-        """Position mode: the goal is clamped to the min/max position limit registers."""
-        if self.drive is not Drive.POSITION:
+        """Feetech position mode: the goal is clamped to the min/max position limit registers (a
+        Dynamixel refuses it instead: ``_refuses_goal``)."""
+        if self.drive is not Drive.POSITION or self.dxl:
             return
         lo, hi, g = self.pos_min, self.pos_max, self.goal
         if lo <= hi and not lo <= g <= hi:
@@ -342,7 +414,15 @@ class Servo:
         self.traj_v = 0.0
         self.boot_until = now + self.phys.get("boot_time_s", 0.05)
         self._cache()
+        self._rebase()                     # the turn count does not survive a reboot
+        self._last_sig = None
         self.publish()
+
+    def power_cycle(self, now: float, off_s: float = 0.0) -> None:
+        """Power lost for ``off_s`` then back: as a reboot (RAM to defaults, torque off, errors
+        cleared, turn count lost) with no replies until it has booted."""
+        self.reboot(now)
+        self.boot_until += off_s
 
     def factory_reset(self, option: int) -> None:
         """FACTORY_RESET: 0xFF all (ID becomes 1), 0x01 all but ID, 0x02 all but ID and baud."""
@@ -356,6 +436,8 @@ class Servo:
         self.hw_error = 0
         self.pending = None
         self._cache()
+        self._rebase()                     # the servo restarts after a factory reset
+        self._last_sig = None
         self.publish()
 
     # --- motion -----------------------------------------------------------------------------
@@ -404,7 +486,7 @@ class Servo:
             self.traj_v = math.copysign(self.vmax, cmd) if cmd else 0.0
             self.traj_x = self.q + self.traj_v * dt
         else:
-            goal = float(self.goal)
+            goal = self.goal + self.origin          # the goal in the shaft's frame
             x = self.traj_x
             err = goal - x
             if err == 0.0 and self.traj_v == 0.0:
@@ -462,13 +544,14 @@ class Servo:
     def publish(self) -> None:
         """Write the physics state into the present-value registers (skipped when unchanged)."""
         frac = self.torque_nm / self.stall_nm
-        q = round(self.q)
+        origin = self.origin
+        q = round(self.q - origin)
         current = round(frac * self._current_scale)
         temp = round(self.temp_c)
         tick = int(self.tick_ms)
         if self.dxl:
             vel = round(self.vel * self._inv_unit_v)
-            traj_x = round(self.traj_x)
+            traj_x = round(self.traj_x - origin)
             sig: tuple[float, ...] = (q, traj_x, vel, round(self.traj_v), current, temp, self.hw_error, self.goal,
                                       self.torque_on, self.pending is not None, self.prof_v, self.prof_a)
             if sig == self._last_sig:
@@ -476,7 +559,7 @@ class Servo:
                 return
             self._last_sig = sig
             STATE_VERSION[0] += 1
-            goal = self.goal
+            goal = self.goal + origin               # in the shaft's frame
             thr = self.moving_threshold
             profiling = self.torque_on and (abs(self.traj_x - goal) > 0.5 or self.traj_v != 0.0)
             status = (0x01 if abs(goal - self.q) <= thr else 0) | (0x02 if profiling else 0)

@@ -1,7 +1,7 @@
 """`--trace FILE.csv`: what the hand and servos actually did, sampled at 100 Hz of simulated time.
 
 Columns: `t` (s), `<joint>.deg` for every joint of the simulated hand (when there is one), then per
-servo `servo<ID>.present` (ticks) and `servo<ID>.load` (signed fraction of stall torque).
+servo `servo<ID>.present` (ticks, as Present Position reports them) and `servo<ID>.load` (signed fraction of stall torque).
 """
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ class TraceWriter:
             angles = hand.joint_angles_deg()
             row += [f"{angles[j]:.3f}" for j in self.joints]
         for s in self.bus.servos:
-            row += [str(round(s.q)), f"{s.torque_nm / s.stall_nm:.4f}"]
+            row += [str(s.present_ticks()), f"{s.torque_nm / s.stall_nm:.4f}"]
         self._csv.writerow(row)
         self._rows += 1
         if self._rows % 100 == 0:

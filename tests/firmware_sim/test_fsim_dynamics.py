@@ -75,18 +75,17 @@ def test_torque_off_means_no_motion(rig) -> None:
     assert ph.read1ByteTxRx(p, 2, 122)[0] == 0
 
 
-def test_goal_is_clamped_to_position_limits(rig) -> None:
+def test_goal_moves_within_position_limits(rig) -> None:
     emu, p, ph = rig
     assert ph.write4ByteTxRx(p, 1, 48, 3000) == (OK, 0)       # max position limit
     assert ph.write4ByteTxRx(p, 1, 52, 1000) == (OK, 0)       # min position limit
     assert ph.write1ByteTxRx(p, 1, 64, 1) == (OK, 0)
-    assert ph.write4ByteTxRx(p, 1, 116, 3900) == (OK, 0)
-    assert ph.read4ByteTxRx(p, 1, 116)[0] == 3000
+    assert ph.write4ByteTxRx(p, 1, 116, 3000) == (OK, 0)      # the limit itself is a goal
     emu.advance(1.0)
     assert _pos(ph, p, 1) == 3000
-    assert ph.write4ByteTxRx(p, 1, 116, 10) == (OK, 0)
+    assert ph.write4ByteTxRx(p, 1, 116, 10) == (OK, dxl.ERRNUM_DATA_LIMIT)   # outside: refused
     emu.advance(1.0)
-    assert _pos(ph, p, 1) == 1000
+    assert _pos(ph, p, 1) == 3000                              # (test_fsim_xseries_rules.py)
 
 
 def test_velocity_mode(rig) -> None:
