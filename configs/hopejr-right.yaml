@@ -13,8 +13,11 @@
 # Servo names: thumb_cmc 1, thumb_mcp 2, thumb_pip 3, thumb_dip 4 (thumb.ip here, the thumb's distal
 # joint, as `handctl import orca` names ORCA's thumb_dip); <finger>_radial_flexor,
 # <finger>_ulnar_flexor, <finger>_pip_dip for index 5-7, middle 8-10, ring 11-13, pinky (little) 14-16.
-# The left hand: `handctl mirror`; LeRobot's own left list differs only in pinky_pip_dip, which it
-# leaves un-inverted (commented out in hope_jr_hand.py l.57).
+# `lerobot:` on each servo is LeRobot's motor name (an alias of the id: `pose --units lerobot`,
+# `import/export lerobot`). The left hand (configs/hopejr-left.yaml, `handctl mirror`): LeRobot builds
+# it with its own inversions, LEFT_HAND_INVERSIONS (hope_jr_hand.py l.46-58: thumb_cmc, thumb_mcp,
+# thumb_dip, the radial flexors and the index, middle and ring pip_dip; pinky_pip_dip commented out),
+# which are not this hand's flipped (they differ on servos 2, 3, 4 and 13): `servos.other_side` below.
 # Abduction: positive = toward the little finger (docs/hands.md).
 
 name: hopejr-right
@@ -65,23 +68,24 @@ servos:
   # pip_dip servo drives pip and dip together (dip = 2/3 pip, nominal). direction -1 / inverted: true
   # are LeRobot's drive_mode 1 servos of the right hand.
   defaults: {model: SCS0009, pulley_radius_mm: 6.0, ticks_per_rev: 1229, spool_radius_mm: 6.0}
+  other_side: {reversed: [1, 2, 4, 5, 7, 8, 10, 11, 13, 14]}   # LeRobot's LEFT_HAND_INVERSIONS, by id
   list:
-    - {id: 1, channel: thumb.cmc, transmission: linear}
-    - {id: 2, channel: thumb.mcp, transmission: linear, inverted: true}
-    - {id: 3, channel: thumb.pip, transmission: linear}
-    - {id: 4, channel: thumb.ip, transmission: linear, inverted: true}
-    - {id: 5, channel: index.mcp, routing: {index.abd: -4.0, index.mcp: 8.0}}                  # index_radial_flexor
-    - {id: 6, channel: index.abd, routing: {index.abd: 4.0, index.mcp: 8.0}, direction: -1}    # index_ulnar_flexor
-    - {id: 7, channel: index.pip, transmission: coupled, joints: {index.pip: 1, index.dip: "2/3"}}
-    - {id: 8, channel: middle.mcp, routing: {middle.abd: -4.0, middle.mcp: 8.0}}
-    - {id: 9, channel: middle.abd, routing: {middle.abd: 4.0, middle.mcp: 8.0}, direction: -1}
-    - {id: 10, channel: middle.pip, transmission: coupled, joints: {middle.pip: 1, middle.dip: "2/3"}}
-    - {id: 11, channel: ring.mcp, routing: {ring.abd: -4.0, ring.mcp: 8.0}}
-    - {id: 12, channel: ring.abd, routing: {ring.abd: 4.0, ring.mcp: 8.0}, direction: -1}
-    - {id: 13, channel: ring.pip, transmission: coupled, joints: {ring.pip: 1, ring.dip: "2/3"}, inverted: true}
-    - {id: 14, channel: little.mcp, routing: {little.abd: -4.0, little.mcp: 8.0}}
-    - {id: 15, channel: little.abd, routing: {little.abd: 4.0, little.mcp: 8.0}, direction: -1}
-    - {id: 16, channel: little.pip, transmission: coupled, joints: {little.pip: 1, little.dip: "2/3"}, inverted: true}
+    - {id: 1, channel: thumb.cmc, transmission: linear, lerobot: thumb_cmc}
+    - {id: 2, channel: thumb.mcp, transmission: linear, inverted: true, lerobot: thumb_mcp}
+    - {id: 3, channel: thumb.pip, transmission: linear, lerobot: thumb_pip}
+    - {id: 4, channel: thumb.ip, transmission: linear, inverted: true, lerobot: thumb_dip}
+    - {id: 5, channel: index.mcp, routing: {index.abd: -4.0, index.mcp: 8.0}, lerobot: index_radial_flexor}
+    - {id: 6, channel: index.abd, routing: {index.abd: 4.0, index.mcp: 8.0}, direction: -1, lerobot: index_ulnar_flexor}
+    - {id: 7, channel: index.pip, transmission: coupled, joints: {index.pip: 1, index.dip: "2/3"}, lerobot: index_pip_dip}
+    - {id: 8, channel: middle.mcp, routing: {middle.abd: -4.0, middle.mcp: 8.0}, lerobot: middle_radial_flexor}
+    - {id: 9, channel: middle.abd, routing: {middle.abd: 4.0, middle.mcp: 8.0}, direction: -1, lerobot: middle_ulnar_flexor}
+    - {id: 10, channel: middle.pip, transmission: coupled, joints: {middle.pip: 1, middle.dip: "2/3"}, lerobot: middle_pip_dip}
+    - {id: 11, channel: ring.mcp, routing: {ring.abd: -4.0, ring.mcp: 8.0}, lerobot: ring_radial_flexor}
+    - {id: 12, channel: ring.abd, routing: {ring.abd: 4.0, ring.mcp: 8.0}, direction: -1, lerobot: ring_ulnar_flexor}
+    - {id: 13, channel: ring.pip, transmission: coupled, joints: {ring.pip: 1, ring.dip: "2/3"}, inverted: true, lerobot: ring_pip_dip}
+    - {id: 14, channel: little.mcp, routing: {little.abd: -4.0, little.mcp: 8.0}, lerobot: pinky_radial_flexor}
+    - {id: 15, channel: little.abd, routing: {little.abd: 4.0, little.mcp: 8.0}, direction: -1, lerobot: pinky_ulnar_flexor}
+    - {id: 16, channel: little.pip, transmission: coupled, joints: {little.pip: 1, little.dip: "2/3"}, inverted: true, lerobot: pinky_pip_dip}
 bus:
   protocol: feetech
   baud: 1000000

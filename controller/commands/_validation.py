@@ -2,7 +2,8 @@
 
 The kind is decided by content (the top-level keys): ``fingers:`` → hand config, ``sequence:`` →
 sequence, ``blocks:`` → rehab session, ``patient:``/``rom:`` → rehab profile, ``servos:`` (without
-``fingers:``) → calibration, a mapping with gesture fields (or anything that is not a mapping) →
+``fingers:``) or LeRobot's ``{motor: {id, ..., range_min, range_max}}`` → calibration, a mapping with
+gesture fields (or anything that is not a mapping) →
 gesture; a mapping with none of these keys is refused as of unknown kind.
 
 A gesture or sequence is loaded against the hand (``--hand``, default configs/hand.yaml), rendered
@@ -20,6 +21,7 @@ from typing import Any
 from controller.errors import UserError
 from controller.formats.yamlio import line_of, load_file
 from controller.motion.gesture import GESTURE_FIELDS
+from controller.transmission.lerobot_calibration import is_lerobot
 
 CHECK_RATE_HZ = 200.0
 MAX_CHECK_SAMPLES = 200_000
@@ -50,7 +52,7 @@ def detect_kind(data: Any) -> str:
             return "session"
         if "patient" in data or "rom" in data:
             return "profile"
-        if "servos" in data:
+        if "servos" in data or is_lerobot(data):
             return "calibration"
         if data and not any(key in GESTURE_FIELDS for key in data):
             return "unknown"
@@ -74,7 +76,7 @@ def validate_path(path: str, hand_path: str | None = None, hand_cache: dict[str,
         elif report.kind == "unknown":
             first = next(iter(data))
             raise UserError(f"cannot tell what kind of file this is (first key {first!r}); expected channels: "
-                            f"(gesture), sequence:, fingers: (hand config), servos: (calibration), blocks: "
+                            f"(gesture), sequence:, fingers: (hand config), servos: or LeRobot motors (calibration), blocks: "
                             f"(rehab session) or patient:/rom: (rehab profile)", path, line_of(data, first))
         elif report.kind in ("session", "profile"):
             report.problems.extend(_validate_rehab(path, data, report.kind))

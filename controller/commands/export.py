@@ -1,5 +1,11 @@
-"""``handctl export mjcf [--hand HAND] [--side left|right] [--object SPEC]... --out FILE.xml``.
+"""``handctl export mjcf [--hand HAND] [--side left|right] [--object SPEC]... --out FILE.xml`` and
+``handctl export lerobot --hand HAND [--calibration C] --out CAL.json``.
 
+``lerobot``: the hand's calibration as LeRobot's file (``controller.transmission.lerobot_calibration``):
+every servo by its LeRobot name, its limits as the range, drive_mode and homing_offset as an imported
+file gave them (else from the config's direction, offset 0), written as LeRobot writes it.
+
+``mjcf``:
 Writes the hand as a MuJoCo model (MJCF): bodies from the finger geometry, hinge joints with the
 config's ranges, one fixed tendon per servo with the config's moment arms, one actuator per servo
 with its calibrated excursion range and stall force, the plant's joint springs, collision geoms
@@ -15,10 +21,11 @@ from controller.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="export the hand as a MuJoCo model (MJCF)",
+    p = sub.add_parser("export", help="export the hand as a MuJoCo model (MJCF) or its calibration as LeRobot's",
                        description="Write the hand config as an MJCF file for MuJoCo: bodies, joints, fixed "
-                                   "tendons, one actuator per servo (docs/physics.md).")
-    p.add_argument("format", choices=("mjcf",), help="output format")
+                                   "tendons, one actuator per servo (docs/physics.md); or (lerobot) its "
+                                   "calibration as a LeRobot calibration file (docs/hands.md).")
+    p.add_argument("format", choices=("mjcf", "lerobot"), help="output format")
     p.add_argument("--hand", metavar="HAND", help="hand config (default: configs/hand.yaml)")
     p.add_argument("--calibration", metavar="FILE", help="calibration file (default: the one the hand names)")
     p.add_argument("--side", choices=("right", "left"), help="which hand (default: the config's side, else right)")
@@ -31,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.format == "lerobot":
+        return _lerobot(args)
     from controller.commands._mjcf import describe_setup, hand_side, parse_objects
     from controller.formats.safe_write import AtomicFile, Overwrite, check_destination
     from controller.play.config import load_play_setup
@@ -50,6 +59,26 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.out}: {desc.side.value} hand, {len(desc.joints())} joints, {len(desc.servos)} tendons and "
           f"actuators{', ' + str(len(objects)) + ' objects' if objects else ''}"
           f"{'; loads in MuJoCo ' + checked if checked else ''}", file=sys.stderr)
+    return 0
+
+
+def _lerobot(args: argparse.Namespace) -> int:
+    from controller.formats.safe_write import Overwrite, check_destination, write_text
+    from controller.play.config import load_play_setup
+    from controller.transmission.lerobot_calibration import format_lerobot, from_calibration
+
+    for flag, value in (("--side", args.side), ("--gravity", args.gravity), ("--object", args.object)):
+        if value:
+            raise UserError(f"{flag} is for export mjcf; a LeRobot calibration has no scene")
+    check_destination(args.out, Overwrite.REPLACE, flag="--out")
+    setup = load_play_setup(args.hand, args.calibration)
+    lr = from_calibration(setup.calibration, setup.specs)
+    try:
+        write_text(args.out, format_lerobot(lr), Overwrite.REPLACE, flag="--out")
+    except OSError as err:
+        raise UserError(f"cannot write {args.out}: {err.strerror}") from None
+    print(f"wrote {args.out}: LeRobot calibration of {setup.hand.name}, {len(lr.motors)} motors from "
+          f"{setup.calibration_file}", file=sys.stderr)
     return 0
 
 

@@ -8,6 +8,11 @@ shaft lies in the mirror plane turns the other way, so every servo's ``direction
 mirror plane (ORCA's left and right v2.1 maps differ in exactly this way). ``side`` flips. Servo ids
 and wiring are kept; edit them if the other hand is wired differently.
 
+A maker who builds the other side differently says so in ``servos.other_side: {reversed: [ids]}``
+(HopeJr: LeRobot's LEFT_HAND_INVERSIONS): then exactly those servos turn the reversed way on the
+mirrored hand, and its own ``other_side`` lists the ones reversed on this hand, so mirroring back
+gives this config again.
+
 A nominal calibration (config-derived, not measured) is mirrored with the config; a measured one
 belongs to one physical hand and is not: the mirrored hand needs its own ``handctl calibrate``.
 """
@@ -42,16 +47,27 @@ def mirror_data(data: dict[str, Any]) -> dict[str, Any]:
     if isinstance(servos, dict):
         defaults = servos.get("defaults") or {}
         default_direction = int(defaults.get("direction", 1))
+        other = servos.get("other_side")
+        maker = set(other.get("reversed") or []) if isinstance(other, dict) else None
+        here = []
         for entry in servos.get("list") or []:
             if not isinstance(entry, dict):
                 continue
-            keep = entry.get("channel") in KEEPS_DIRECTION
-            if entry.get("transmission", defaults.get("transmission", "tendon")) == "tendon":
-                direction = int(entry.get("direction", default_direction))
-                entry["direction"] = direction if keep else -direction
+            tendon = entry.get("transmission", defaults.get("transmission", "tendon")) == "tendon"
+            reversed_here = (int(entry.get("direction", default_direction)) < 0 if tendon
+                             else bool(entry.get("inverted", False)))
+            if reversed_here:
+                here.append(entry.get("id"))
+            if maker is not None:
+                reverse = entry.get("id") in maker           # the maker's own build of that side
             else:
-                inverted = bool(entry.get("inverted", False))
-                entry["inverted"] = inverted if keep else not inverted
+                reverse = reversed_here == (entry.get("channel") in KEEPS_DIRECTION)
+            if tendon:
+                entry["direction"] = -1 if reverse else 1
+            else:
+                entry["inverted"] = reverse
+        if maker is not None:
+            servos["other_side"] = {"reversed": here}
     return out
 
 
@@ -85,26 +101,39 @@ def mirror_file(path: str | Path, out: str | Path, force: bool = False) -> list[
         except UserError:
             return [*lines, f"{src} has no usable calibration; calibrate {out.name} before playing it"]
         if setup.calibration.method == "nominal":
-            lines.append(_mirror_nominal(setup, out.with_name(cal_name), out, force))
+            flipped = _flipped(hand.raw, data)
+            lines.append(_mirror_nominal(setup, out.with_name(cal_name), out, force, flipped))
         else:
             lines.append(f"{setup.calibration_file} was measured on the {hand.side.value} hand: run `handctl "
                          f"calibrate --hand {out}` to make {cal_name}")
     return lines
 
 
-def _mirror_nominal(setup: Any, cal_path: Path, out: Path, force: bool) -> str:
+def _flipped(before: Any, after: dict[str, Any]) -> set[int]:
+    """Ids of the servos whose direction (or inverted) the mirror changed."""
+    def senses(data: Any) -> dict[Any, tuple[Any, Any]]:
+        servos = data.get("servos") if isinstance(data, dict) else None
+        if not isinstance(servos, dict):
+            return {}
+        default = (servos.get("defaults") or {}).get("direction", 1)
+        return {e.get("id"): (int(e.get("direction", default)), bool(e.get("inverted", False)))
+                for e in servos.get("list") or [] if isinstance(e, dict)}
+
+    old, new = senses(before), senses(after)
+    return {int(sid) for sid in old if sid in new and old[sid] != new[sid]}
+
+
+def _mirror_nominal(setup: Any, cal_path: Path, out: Path, force: bool, flipped: set[int]) -> str:
     from controller.transmission.calibration_file import Calibration, ServoCalibration, format_calibration
-    from controller.transmission.mapping import Transmission
 
     servos = {}
     for spec in setup.mapping.specs:
         c = setup.calibration.servos[spec.id]
         zero, lo, hi = c.zero_ticks, c.min_ticks, c.max_ticks
-        if spec.channel not in KEEPS_DIRECTION:
-            if spec.transmission is Transmission.TENDON:
-                lo, hi = 2 * zero - hi, 2 * zero - lo          # the tendon now reels in the other way
-            else:
-                zero = lo + hi - zero                          # the same angle from the other end
+        if spec.id in flipped:
+            # the same travel from the other end of the same range: a tendon now reels in the other
+            # way, a 1:1 servo counts its angle from the other stop; the range stays one the servo has
+            zero = lo + hi - zero
         servos[spec.id] = ServoCalibration(zero, lo, hi, c.ratio_rad_per_deg, c.min_rad)
     cal = Calibration(servos, "nominal", setup.calibration.hand)
     header = f"Nominal calibration of {out.name}, mirrored from {setup.calibration_file}: not measured on any hand."

@@ -15,7 +15,12 @@ Format (YAML)::
 
 ``ratio_rad_per_deg`` and ``min_rad`` (optional) are a linear (1:1, ORCA-style) servo's motor radians
 per joint degree and its lower limit in motor radians, kept exactly as measured; without them the
-ratio is (max − min) over the joint's range and the limit is min_ticks.
+ratio is (max − min) over the joint's range and the limit is min_ticks. ``lerobot: {drive_mode,
+homing_offset}`` (optional) keeps what a LeRobot calibration says beyond the limits, so that
+``handctl export lerobot`` gives its file back (``controller.transmission.lerobot_calibration``).
+
+A LeRobot calibration (``{motor: {id, drive_mode, homing_offset, range_min, range_max}}``, JSON) is
+read wherever a calibration is: ``load_calibration`` tells the two apart by their content.
 
 Limits are bounded (``controller.formats.bounds``, docs/play.md "Bounds") so that a bad file cannot
 turn the clamp to them into no clamp at all: every tick within ±1,048,575 (the widest Goal Position
@@ -41,7 +46,17 @@ FORMAT_VERSION = 1
 TICK_BOUND = int(SERVO_TICKS.hi)    # the widest Goal Position of any servo handctl drives
 _TOP_FIELDS = ("format", "method", "hand", "servos")
 _SERVO_FIELDS = ("zero_ticks", "min_ticks", "max_ticks")
-_OPTIONAL_FIELDS = ("ratio_rad_per_deg", "min_rad")
+_OPTIONAL_FIELDS = ("ratio_rad_per_deg", "min_rad", "lerobot")
+_LEROBOT_FIELDS = ("drive_mode", "homing_offset")
+HOMING_BOUND = 1_044_479     # the widest Homing Offset of any servo (a Dynamixel X: ±255 turns)
+
+
+@dataclass(frozen=True)
+class LeRobotFields:
+    """What a LeRobot calibration keeps for a servo beyond its limits (docs/hands.md "LeRobot")."""
+
+    drive_mode: int      # 1: LeRobot's normalised value runs from range_max down to range_min
+    homing_offset: int   # LeRobot's Homing_Offset, which it writes into the servo: ticks are in that frame
 
 
 @dataclass(frozen=True)
@@ -51,6 +66,7 @@ class ServoCalibration:
     max_ticks: int    # highest tick the controller may ever command
     ratio_rad_per_deg: float | None = None   # linear servos: measured motor rad per joint degree
     min_rad: float | None = None             # linear servos: the measured lower limit, motor radians, exact
+    lerobot: LeRobotFields | None = None     # read from (or for) a LeRobot calibration
 
     def check(self) -> str | None:
         """Why this entry is unusable, or None."""
@@ -130,7 +146,7 @@ def parse_calibration(data: object, source: str, expected_ids: Sequence[int] | N
         values = {name: entry.integer(name, lo=-TICK_BOUND, hi=TICK_BOUND) for name in _SERVO_FIELDS}
         ratio = entry.number("ratio_rad_per_deg", default=None, lo=0.0, lo_open=True, hi=RATIO_RAD_PER_DEG.hi)
         min_rad = entry.number("min_rad", default=None, lo=-1e4, hi=1e4)
-        cal = ServoCalibration(**values, ratio_rad_per_deg=ratio, min_rad=min_rad)
+        cal = ServoCalibration(**values, ratio_rad_per_deg=ratio, min_rad=min_rad, lerobot=_lerobot_fields(entry, key))
         problem = cal.check()
         if problem:
             raise servos_f.error(f"servo {key}: {problem}", key)
@@ -148,9 +164,24 @@ def parse_calibration(data: object, source: str, expected_ids: Sequence[int] | N
     return Calibration(servos, method, hand, source, lines)
 
 
+def _lerobot_fields(entry: Fields, key: int) -> LeRobotFields | None:
+    if not entry.has("lerobot"):
+        return None
+    sub = entry.mapping("lerobot", what=f"LeRobot fields of servo {key}")
+    sub.reject_unknown(_LEROBOT_FIELDS)
+    return LeRobotFields(sub.integer("drive_mode", lo=0, hi=1),
+                         sub.integer("homing_offset", default=0, lo=-HOMING_BOUND, hi=HOMING_BOUND))
+
+
 def load_calibration(path: str | os.PathLike[str], expected_ids: Sequence[int] | None = None) -> Calibration:
+    """A calibration file: handctl's YAML, or a LeRobot calibration (JSON), told apart by content."""
     name = os.fspath(path)
-    return parse_calibration(yamlio.load_file(name), name, expected_ids)
+    data = yamlio.load_file(name)
+    from controller.transmission import lerobot_calibration  # it builds on this module's types
+
+    if lerobot_calibration.is_lerobot(data):
+        return lerobot_calibration.to_calibration(lerobot_calibration.parse_lerobot(data, name), expected_ids)
+    return parse_calibration(data, name, expected_ids)
 
 
 def format_calibration(cal: Calibration, comments: Mapping[int, str] | None = None, header: str = "") -> str:
@@ -167,6 +198,9 @@ def format_calibration(cal: Calibration, comments: Mapping[int, str] | None = No
         ratio = "" if c.ratio_rad_per_deg is None else f", ratio_rad_per_deg: {c.ratio_rad_per_deg!r}"
         if c.min_rad is not None:
             ratio += f", min_rad: {c.min_rad!r}"
+        if c.lerobot is not None:
+            ratio += (f", lerobot: {{drive_mode: {c.lerobot.drive_mode}, "
+                      f"homing_offset: {c.lerobot.homing_offset}}}")
         out.append(f"  {sid}: {{zero_ticks: {c.zero_ticks}, min_ticks: {c.min_ticks}, max_ticks: {c.max_ticks}"
                    f"{ratio}}}{note}")
     return "\n".join(out) + "\n"

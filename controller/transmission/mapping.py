@@ -25,6 +25,7 @@ calibrated limits is the last step before the wire (``clamp``).
 """
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from collections.abc import Mapping, Sequence
@@ -35,13 +36,15 @@ from controller.formats.bounds import TRAVEL_TURNS
 from controller.formats.fields import Fields
 from controller.names import CHANNEL_INDEX, CHANNELS
 from controller.transmission.calibration_file import Calibration, ServoCalibration, travel_problem
+from controller.transmission.lerobot_units import NormMode
 
 DEG = math.pi / 180.0
 DEFAULT_TICKS_PER_REV = 4096  # X-series and STS3215 (docs/design.md §5, §6)
 MAX_TICKS_PER_REV = 1 << 20   # the finest encoder of any Dynamixel (P series) has fewer
 MAX_ARM_MM = 1000.0  # pulley radii and moment arms: a metre is a typo, and far beyond overflows
 _SERVO_FIELDS = frozenset({"id", "channel", "routing", "model", "pulley_radius_mm", "direction", "ticks_per_rev",
-                           "transmission", "inverted", "rounding", "joints", "spool_radius_mm", "travel_deg"})
+                           "transmission", "inverted", "rounding", "joints", "spool_radius_mm", "travel_deg",
+                           "lerobot"})
 _DEFAULT_FIELDS = frozenset({"model", "pulley_radius_mm", "direction", "ticks_per_rev", "transmission", "rounding",
                              "spool_radius_mm"})
 NOMINAL_SPOOL_MM = 8.0   # linear/coupled servos: tendon per radian for the safety policy's mm (nominal)
@@ -75,6 +78,8 @@ class ServoSpec:
     rounding: Rounding = Rounding.NEAREST
     range_deg: tuple[float, float] = (0.0, 0.0)   # linear/coupled: the range of q (the first joint's)
     travel_deg: float | None = None            # linear: nominal motor-shaft degrees between the joint's stops
+    lerobot_name: str | None = None            # LeRobot's name of this motor (``lerobot:``), an alias of the id
+    lerobot_norm: NormMode = NormMode.RANGE_0_100   # LeRobot's norm mode for it (lerobot_units)
 
     def arm(self, channel: str) -> float:
         """Moment arm (mm/rad) of this tendon at ``channel``; 0 if it does not cross it."""
@@ -103,6 +108,7 @@ def parse_servos(raw: Mapping, source: str, hand: object = None) -> list[ServoSp
     specs: list[ServoSpec] = []
     seen_ids: dict[int, int] = {}
     seen_channels: dict[str, int] = {}
+    seen_aliases: dict[str, int] = {}
     for index, entry in enumerate(entries):
         item = Fields(entry, source, f"servos.list[{index}]")
         item.reject_unknown(_SERVO_FIELDS)
@@ -121,16 +127,55 @@ def parse_servos(raw: Mapping, source: str, hand: object = None) -> list[ServoSp
         kind = Transmission(pick.string("transmission", fallback="tendon", choices=tuple(t.value for t in Transmission)))
         rounding = Rounding(pick.string("rounding", fallback="nearest", choices=tuple(r.value for r in Rounding)))
         if kind is Transmission.TENDON:
-            specs.append(_tendon_spec(item, servo_id, channel, model, rounding, cindex, pick))
+            specs.append(_lerobot_alias(item, _tendon_spec(item, servo_id, channel, model, rounding, cindex, pick),
+                                        seen_aliases))
             continue
-        specs.append(_linear_spec(item, servo_id, channel, model, kind, rounding, cindex, lo_deg, hi_deg, pick))
+        specs.append(_lerobot_alias(item, _linear_spec(item, servo_id, channel, model, kind, rounding, cindex, lo_deg,
+                                                       hi_deg, pick), seen_aliases))
         for joint, _ in specs[-1].routing:
             if joint != channel:
                 if joint in seen_channels:
                     raise item.error(f"servo {servo_id} drives {joint}, which already has a servo", "joints")
                 seen_channels[joint] = item.line("joints") or 0
     _check_crossed_actuated(specs, entries, set(seen_channels), source)
+    _check_other_side(raw, source, set(seen_ids))
     return specs
+
+
+def _lerobot_alias(item: Fields, spec: ServoSpec, seen: dict[str, int]) -> ServoSpec:
+    """A servo entry's ``lerobot:`` (LeRobot's motor name, or ``{name, norm_mode}``), unique."""
+    if not item.has("lerobot"):
+        return spec
+    if isinstance(item.raw("lerobot"), dict):
+        sub = item.mapping("lerobot", what=f"lerobot of servo {spec.id}")
+        sub.reject_unknown(("name", "norm_mode"))
+        name = sub.string("name")
+        norm = NormMode(sub.string("norm_mode", default=NormMode.RANGE_0_100.value,
+                                   choices=tuple(m.value for m in NormMode)))
+    else:
+        name, norm = item.string("lerobot"), NormMode.RANGE_0_100
+    if not name.isidentifier():
+        raise item.error(f"servo {spec.id}: lerobot name {name!r} is not a LeRobot motor name (letters, digits "
+                         f"and _, such as index_radial_flexor)", "lerobot")
+    if name in seen:
+        raise item.error(f"servo {spec.id}: lerobot name {name} is servo {seen[name]}'s already", "lerobot")
+    seen[name] = spec.id
+    return dataclasses.replace(spec, lerobot_name=name, lerobot_norm=norm)
+
+
+def _check_other_side(raw: Mapping, source: str, ids: set[int]) -> None:
+    """``servos.other_side: {reversed: [ids]}``: the maker's own build of the other side's hand (which
+    servos turn the reversed way there: tendon direction −1, linear/coupled inverted), for ``mirror``."""
+    section = Fields(raw, source, "hand config").mapping("servos", what="servos section")
+    if not section.has("other_side"):
+        return
+    other = section.mapping("other_side", what="servos.other_side")
+    other.reject_unknown(("reversed",))
+    listed = other.sequence("reversed")
+    for i, sid in enumerate(listed):
+        if isinstance(sid, bool) or not isinstance(sid, int) or sid not in ids:
+            raise other.error(f"servos.other_side.reversed[{i}] is {sid!r}; expected a servo id of servos.list",
+                              "reversed")
 
 
 def _servo_section(raw: Mapping, source: str) -> tuple[Fields | None, list]:
@@ -140,7 +185,7 @@ def _servo_section(raw: Mapping, source: str) -> tuple[Fields | None, list]:
         raise top.error("this hand config has no servos: section (which servo pulls which tendon), so it can be "
                         "rendered and plotted but not played on a bus; see configs/hand.yaml")
     section = top.mapping("servos", what="servos section")
-    section.reject_unknown(("defaults", "list"))
+    section.reject_unknown(("defaults", "list", "other_side"))
     defaults = section.mapping("defaults", default=None, what="servos.defaults")
     if defaults is not None:
         defaults.reject_unknown(_DEFAULT_FIELDS)
