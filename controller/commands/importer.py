@@ -57,11 +57,11 @@ def run_lerobot(args: argparse.Namespace) -> int:
     from controller.model.hand import load_hand
     from controller.transmission import lerobot_calibration as lc
     from controller.transmission.calibration_file import save_calibration
-    from controller.transmission.mapping import TendonMapping, parse_servos
+    from controller.transmission.mapping import TendonMapping
 
     check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     hand = load_hand(args.hand)
-    specs = parse_servos(hand.raw, hand.source, hand)
+    specs = hand.config.servos
     data = load_file(args.calibration)
     if not lc.is_lerobot(data):
         raise UserError("not a LeRobot calibration; expected {motor: {id, drive_mode, homing_offset, range_min, "

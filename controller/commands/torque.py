@@ -1,12 +1,15 @@
 """``handctl torque off|on --port P [--protocol] [--baud] [--ids 1-15 | --hand HAND]``.
 
 ``off`` makes the hand limp: one broadcast write reaches every servo on the line (known or not),
-then every listed (or found) servo is checked one by one. ``on`` holds the servos where they are.
-A servo that does not confirm is named and the exit code is 3.
+then every listed (or found) servo is checked one by one; then what a killed calibration left
+(operating mode, goal current, torque or PWM limit, status return level) is put back as ``play``
+puts it back (controller/play/hygiene.py), one line per change. ``on`` holds the servos where they
+are. A servo that does not confirm is named and the exit code is 3.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 
 from controller.bus import BusError
 from controller.bus.cliargs import add_bus_arguments, parse_bauds
@@ -28,14 +31,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from controller.bus import hand_bus_settings
+    from controller.config.bus import BusSection
+    from controller.config.handconfig import load_hand_config
 
-    settings = hand_bus_settings(args.hand) if args.hand else {}
-    protocol = args.protocol or settings.get("protocol", "dynamixel")
-    bauds = parse_bauds(args.baud or str(settings.get("baud", 1_000_000)), protocol)
+    config = load_hand_config(args.hand) if args.hand else None
+    section = config.bus if config is not None else BusSection()
+    hand_ids = list(config.wiring.ids) if config is not None else []
+    protocol = args.protocol or section.protocol
+    bauds = parse_bauds(args.baud or str(section.baud), protocol)
     if len(bauds) != 1:
         raise UserError("--baud: torque needs one baud rate (use handctl scan --baud all to find it)")
-    ids = parse_ids(args.ids, protocol=protocol) if args.ids else list(settings.get("ids", []))
+    ids = parse_ids(args.ids, protocol=protocol) if args.ids else hand_ids
 
     bus: SdkBus
     if protocol == "dynamixel":
@@ -63,9 +69,31 @@ def run(args: argparse.Namespace) -> int:
         if missing:
             raise BusFault(f"servo {format_ids(missing)} did not answer; torque {args.state} confirmed for "
                            f"{format_ids(present) if present else 'none'}")
-        print(f"torque {args.state}: servo {format_ids(present)} on {args.port}")
+        print(f"torque {args.state}: servo {format_ids(present)} on {args.port}", flush=True)
+        if not on:
+            _restore_settings(bus, present, args.hand)
         return 0
     except BusError as err:
         raise BusFault(f"torque {args.state} stopped: {err}") from None
     finally:
         bus.close()
+
+
+def _restore_settings(bus: SdkBus, ids: list[int], hand: str | None) -> None:
+    """Once limp: every register a calibration changes back where play expects it, one line each
+    (EEPROM only if the hand config allows it)."""
+    from controller.play.hygiene import check_servo_modes
+
+    write_eeprom = True
+    if hand:
+        from controller.config.handconfig import load_hand_config
+
+        write_eeprom = load_hand_config(hand).bus.write_eeprom
+
+    def say(line: str) -> None:
+        print(f"handctl: note: {line}", file=sys.stderr)
+
+    try:
+        check_servo_modes(bus, ids, write_eeprom, say=say)
+    except BusError as err:
+        raise BusFault(f"torque off confirmed, but the servos' settings could not be put back: {err}") from None

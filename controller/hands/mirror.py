@@ -79,7 +79,7 @@ def mirror_file(path: str | Path, out: str | Path, force: bool = False) -> list[
     src = Path(path)
     hand = load_hand(src)                       # a bad config fails here, with its own FILE:LINE
     out = Path(out)
-    data = mirror_data(hand.raw)
+    data = mirror_data(hand.config.document)     # the file's data as written, not its parsed sections
     lines = []
     cal_name = out.stem + ".calibration.yaml"
     has_cal = "calibration" in data or src.with_name(src.stem + ".calibration.yaml").exists()
@@ -97,11 +97,11 @@ def mirror_file(path: str | Path, out: str | Path, force: bool = False) -> list[
     lines.append(f"wrote {out} (side {data['side']})")
     if has_cal and "servos" in data:
         try:
-            setup = load_play_setup(src)
+            setup = load_play_setup(hand)
         except UserError:
             return [*lines, f"{src} has no usable calibration; calibrate {out.name} before playing it"]
         if setup.calibration.method == "nominal":
-            flipped = _flipped(hand.raw, data)
+            flipped = _flipped(hand.config.document, data)
             lines.append(_mirror_nominal(setup, out.with_name(cal_name), out, force, flipped))
         else:
             lines.append(f"{setup.calibration_file} was measured on the {hand.side.value} hand: run `handctl "

@@ -373,11 +373,11 @@ def _check_output(config_text: str, cal_text: str, out: Path, cal_path: Path, sr
     the checks above let through must load (else nothing is written)."""
     from controller.model.hand import loads_hand
     from controller.transmission.calibration_file import parse_calibration
-    from controller.transmission.mapping import TendonMapping, parse_servos
+    from controller.transmission.mapping import TendonMapping
 
     try:
         hand = loads_hand(config_text, str(out))
-        specs = parse_servos(hand.raw, hand.source, hand)
+        specs = hand.config.servos
         cal = parse_calibration(yamlio.loads(cal_text, str(cal_path)), str(cal_path), [s.id for s in specs])
         TendonMapping(specs, cal, hand.channels)
     except UserError as err:

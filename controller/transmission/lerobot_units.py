@@ -21,12 +21,12 @@ ticks LeRobot would write. In Python::
 """
 from __future__ import annotations
 
-import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from controller.config.servos import NormMode
 from controller.errors import UserError
 
 if TYPE_CHECKING:
@@ -35,14 +35,6 @@ if TYPE_CHECKING:
 # LeRobot's model resolution (its MODEL_RESOLUTION tables) where it is not the servo's ticks a turn
 # in the hand config: the SCS0009's 1024 positions span 300°, not a turn
 LEROBOT_RESOLUTION = {"SCS0009": 1024}
-
-
-class NormMode(enum.Enum):
-    """LeRobot's MotorNormMode values."""
-
-    RANGE_0_100 = "range_0_100"
-    RANGE_M100_100 = "range_m100_100"
-    DEGREES = "degrees"
 
 
 @dataclass(frozen=True)
