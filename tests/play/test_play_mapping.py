@@ -4,15 +4,17 @@ from __future__ import annotations
 import math
 
 import pytest
+from floats import assert_ticks_agree
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from play_fakes import HAND, shipped_mapping
 
+from controller.config.servos import parse_servos
 from controller.errors import UserError
 from controller.formats import yamlio
 from controller.names import CHANNEL_INDEX, CHANNELS
 from controller.transmission.calibration_file import Calibration, ServoCalibration
-from controller.transmission.mapping import PulleyMap, RoutingMap, TendonMapping, TickMap, parse_servos
+from controller.transmission.mapping import PulleyMap, RoutingMap, TendonMapping, TickMap
 
 angles = st.lists(st.floats(-30.0, 120.0, allow_nan=False), min_size=15, max_size=15)
 
@@ -37,7 +39,9 @@ def random_specs_strategy():
         raw = yamlio.loads("\n".join(lines) + "\n", "random.yaml")
         specs = parse_servos(raw, "random.yaml")
         zero = draw(st.integers(-2000, 4000))
-        cal = Calibration({s.id: ServoCalibration(zero, zero - 100000, zero + 100000) for s in specs})
+        # limits beyond any goal here (3 arms of 20 mm/rad at 120° on a 4 mm pulley: under 21,000 ticks)
+        # and within the 16 turns a mapping takes (controller/formats/bounds.py)
+        cal = Calibration({s.id: ServoCalibration(zero, zero - 30000, zero + 30000) for s in specs})
         return specs, cal
 
     return build()
@@ -65,7 +69,7 @@ def test_folded_tick_path_equals_composition_and_inverts(specs_cal, theta):
     composed = m.ticks.forward(m.pulley.forward(m.routing.forward(theta)))
     folded = m.goal_ticks_float(theta)
     assert all(math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-7) for a, b in zip(composed, folded, strict=False))
-    assert m.goal_ticks(theta) == [round(x) for x in folded]
+    assert_ticks_agree(m.goal_ticks(theta), folded)     # goal_ticks sums in its own order: ±1 only at a .5
     back = m.theta_from_ticks(folded)
     assert all(math.isclose(a, b, abs_tol=1e-7) for a, b in zip(theta, back, strict=False))
 
