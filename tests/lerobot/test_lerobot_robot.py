@@ -263,3 +263,23 @@ def test_port_auto_is_passed_to_handctl_which_answers_in_one_line() -> None:
         robot.connect(calibrate=False)
     assert "auto" in str(err.value) and "\n" not in str(err.value)
     assert not robot.is_connected and robot.hand is None
+
+
+def test_lerobots_own_calibration_json_in_the_calibration_dir_is_the_one_used(tmp_path: Path) -> None:
+    """A HopeJr owner keeps LeRobot's calibration: ``<calibration_dir>/<id>.json`` (LeRobot's
+    MotorCalibration JSON, here made by ``handctl export lerobot``) is what the hand runs with."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "my-jr.json"
+    subprocess.run([sys.executable, "-m", "controller", "export", "lerobot", "--hand", HANDS["hopejr-right"],
+                    "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
+    robot = make_robot(hand="hopejr-right", id="my-jr", calibration_dir=tmp_path)
+    assert robot.calibration_file() == str(out)
+    assert len(robot.calibration) == 16          # LeRobot's base class read it too (its MotorCalibration)
+    assert robot.setup.calibration.method != "nominal"
+    robot.connect()
+    try:
+        assert robot.send_action({"index.mcp.pos": 30.0})["index.mcp.pos"] == 30.0
+    finally:
+        robot.disconnect()

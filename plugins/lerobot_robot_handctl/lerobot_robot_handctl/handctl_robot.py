@@ -55,11 +55,15 @@ class HandctlRobot(Robot):
         return self.calibration_dir / f"{self.id}{CALIBRATION_SUFFIX}"
 
     def calibration_file(self) -> str | None:
-        """The calibration the hand runs with: the option, else a stored one, else the hand's own (None)."""
+        """The calibration the hand runs with: the option; else the one ``calibrate()`` stored; else
+        LeRobot's own ``<id>.json`` in the calibration directory (handctl reads LeRobot's format,
+        docs/hands.md); else None, the hand config's own."""
         if self.config.calibration is not None:
             return self.config.calibration
-        stored = self.handctl_calibration_fpath
-        return str(stored) if stored.is_file() else None
+        for stored in (self.handctl_calibration_fpath, self.calibration_fpath):
+            if stored.is_file():
+                return str(stored)
+        return None
 
     def _load_setup(self) -> Any:
         from controller.play.config import load_play_setup
