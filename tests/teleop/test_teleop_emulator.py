@@ -83,14 +83,19 @@ def test_teleop_replays_the_clip_through_the_chain_on_the_emulator(tmp_path: Pat
     assert rms <= 1.5 and worst <= 5.0, (rms, worst, lag)
 
 
-def test_teleop_says_bad_input_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_teleop_says_bad_input_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    import controller.teleop.camera as camera
+
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"t": 0, "landmarks": null}\n{"t": -1, "landmarks": null}\n')
     assert main(["teleop", str(bad)]) == 1
     assert capsys.readouterr().err.strip() == (f"{bad}:2: time -1 s goes back from the previous frame's 0 s "
                                               f"(line 1); frames must be in strictly increasing time order")
+    monkeypatch.setattr(camera, "DEFAULT_MODEL_DIST", "no-such-distribution-here")   # the extra's model absent
     assert main(["teleop", "--camera", "0"]) == 1
-    assert "cannot ship with handctl" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "[camera] extra" in err and "--model" in err, err
 
 
 @pytest.mark.parametrize(("sig", "code", "word"), [(signal.SIGTERM, 143, "terminated")])
