@@ -1,7 +1,7 @@
 """``handctl teleop SOURCE [--hand H] [--port P] [--record CSV]``: drive a hand from a filmed hand, live.
 
 A landmark clip replays in real time; ``--camera N`` or a video file goes through MediaPipe (the
-``[camera]`` extra, ``--model hand_landmarker.task``). Each frame: angles → One Euro → retarget → the
+``[camera]`` extra, which installs its model; ``--model`` names another). Each frame: angles → One Euro → retarget → the
 hand's constraints, then play's realtime loop (slew limit, safety policy, calibrated clamp, startup
 ramp and ramp to rest) with a streaming source (controller/teleop/stream.py). Without ``--port`` the
 built-in emulator is the hand. The status line shows the frame → goal-on-wire latency and the
@@ -10,15 +10,16 @@ filter's delay; the same numbers end the run. Exit codes as `play`.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from controller.commands._flags import bounded
 from controller.commands._teleop import add_chain_flags, add_source_flags, camera_spec, settings_of, source_of
 from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
+from controller.formats.bounds import CAMERA_INDEX, RUN_S
 from controller.play.status import StatusLine, StatusSnapshot
 
 EPILOG = """\
@@ -105,8 +106,8 @@ def stamp_writes(bus: Any, on_wire: Callable[[], None]) -> None:
 def _check_flags(args: argparse.Namespace) -> None:
     if args.rate is not None and not 0 < args.rate <= 10_000:
         raise UserError(f"--rate must be in (0, 10000] Hz, got {args.rate:g}")
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise UserError(f"--duration must be a positive number of seconds, got {args.duration:g}")
+    bounded(args.duration, RUN_S, "--duration", " s")
+    bounded(args.camera, CAMERA_INDEX, "--camera")
     if args.baud is not None and args.baud <= 0:
         raise UserError(f"--baud must be > 0, got {args.baud}")
     if args.record:

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.config.fingers import MIN_RANGE_DEG
 from controller.model import tickcode
 
-MIN_RANGE_DEG = 0.01   # smallest non-zero range: below it the linear maps underflow (a typo, not a hand)
 RAD2DEG = 180.0 / math.pi
 DEG2RAD = math.pi / 180.0
 

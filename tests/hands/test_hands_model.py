@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from floats import THETA_TOL_DEG, U_TOL, assert_close
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controller.config.servos import parse_servos
 from controller.errors import UserError
 from controller.formats import yamlio
 from controller.model.hand import JointKind, load_hand, loads_hand
@@ -17,7 +19,7 @@ from controller.model.pose import Pose
 from controller.motion.gesture import parse_gesture
 from controller.motion.render import csv_header, render
 from controller.transmission.calibration_file import Calibration, ServoCalibration
-from controller.transmission.mapping import TendonMapping, Transmission, parse_servos
+from controller.transmission.mapping import TendonMapping, Transmission
 
 SMALL = """\
 name: small
@@ -78,7 +80,7 @@ def test_mixed_kinematics_tick_and_vector_paths_agree_and_invert(u: list[float])
     kin = hand.kinematics
     tick = kin.theta_deg_tick(u)
     vec = kin.theta_deg(np.array([u]))[0]
-    assert list(vec) == tick
+    assert_close(vec, tick, THETA_TOL_DEG, "θ vectorized vs tick")   # numpy's SIMD asin vs libm's
     back = kin.u_from_theta_tick(tick)
     again = kin.theta_deg_tick(back)
     for i, c in enumerate(hand.channels):
@@ -86,7 +88,7 @@ def test_mixed_kinematics_tick_and_vector_paths_agree_and_invert(u: list[float])
             assert again[i] == pytest.approx(tick[i], abs=1e-9)
             if tick[i] != hand.joints[c].neutral_deg:
                 assert back[i] == pytest.approx(u[i], abs=1e-12)
-    assert list(kin.u_from_theta(np.array([tick]))[0]) == back
+    assert_close(kin.u_from_theta(np.array([tick]))[0], back, U_TOL, "u vectorized vs tick")  # SIMD tan vs libm
 
 
 def test_passive_joint_follows_its_rule_and_a_written_track_is_ignored() -> None:
@@ -148,7 +150,7 @@ servos:
 def mapping():
     hand = small()
     raw = yamlio.loads(SERVOS, "s.yaml")
-    specs = parse_servos(raw, "s.yaml", hand)
+    specs = parse_servos(raw, "s.yaml", hand.joints)
     cal = Calibration({1: ServoCalibration(1000, 0, 2000), 2: ServoCalibration(2048, 0, 4095),
                        3: ServoCalibration(2048, 0, 4095), 4: ServoCalibration(100, 100, 1100),
                        5: ServoCalibration(500, 0, 1000), 6: ServoCalibration(700, 0, 4095)})

@@ -21,14 +21,14 @@ def test_arrays_have_one_value_per_channel(hand):
     assert hand.theta_max_deg[CHANNEL_INDEX["index.pip"]] == 110
 
 
-def test_other_sections_are_kept_raw(hand):
-    assert "servos" in hand.raw and "bus" in hand.raw
+def test_other_sections_are_in_the_config(hand):
+    assert hand.config.has_servos and hand.config.bus.protocol == "dynamixel"
     assert hand.source.endswith("hand.yaml")
 
 
 def test_open_hand_is_zero_degrees_and_feasible(hand):
     theta = hand.kinematics.theta_deg(hand.u0)
-    assert np.array_equal(theta, np.zeros(len(CHANNELS)))
+    assert np.array_equal(theta, np.zeros(len(CHANNELS)))   # exact on any CPU: asin(sqrt(0)) = 0
     out, active = hand.constraints.apply_tick([0.0] * len(CHANNELS))
     assert out == [0.0] * len(CHANNELS) and active == ()
 
