@@ -78,6 +78,10 @@ def _check_flags(args: argparse.Namespace) -> None:
     if args.rate is not None and not 0 < args.rate <= 10_000:
         raise UserError(f"--rate must be in (0, 10000] Hz, got {args.rate:g}")
     check_speed(args.speed)
+    if args.loop is not None and args.loop < 0:
+        raise UserError(f"--loop must be >= 0 (0 = until stopped), got {args.loop}")
+    if args.feedback_every is not None and args.feedback_every < 1:
+        raise UserError(f"--feedback-every must be >= 1, got {args.feedback_every}")
     bounded(args.loop, REPEATS, "--loop")
     bounded(args.feedback_every, FEEDBACK_EVERY, "--feedback-every", " ticks")
     bounded(args.cpu, CPU_INDEX, "--cpu")

@@ -100,6 +100,8 @@ def _check_flags(args: argparse.Namespace) -> Any:
         raise UserError(f"--state-hz must be in (0, 1000], got {args.state_hz:g}")
     if not 0 <= args.watchdog <= 3600:
         raise UserError(f"--watchdog must be in [0, 3600] s (0 = off), got {args.watchdog:g}")
+    if args.feedback_every is not None and args.feedback_every < 1:
+        raise UserError(f"--feedback-every must be >= 1, got {args.feedback_every}")
     bounded(args.feedback_every, FEEDBACK_EVERY, "--feedback-every", " ticks")
     bounded(args.cpu, CPU_INDEX, "--cpu")
     if args.cpu is not None and not args.rt:
