@@ -28,6 +28,7 @@ import numpy as np
 
 BLOCK_ROWS = 4096             # rows at a time: the temporaries stay small (no page faults)
 _LIMIT = float(2 ** 52)       # |x·10^N| below this: n and its digits are exact in int64 / float64
+_WHOLE_DIGITS_LIMIT = 1e8     # integer parts of 8 digits at most (the "high" and "low" four-digit fields)
 _TIE_BAND = 2.0 ** -49        # relative distance to a half-integer below which "%.Nf" decides
 
 
@@ -121,6 +122,8 @@ def _cells(x: np.ndarray, decimals: int) -> _Cells | None:
         a *= scale
         top = float(a.max()) if a.size else 0.0
     if not top < _LIMIT:                         # NaN and infinity fail this too
+        return None
+    if top + 1.0 >= _WHOLE_DIGITS_LIMIT * scale:  # 10^8 and above: more digits than the fields hold
         return None
     n = np.rint(a)
     d = a - n

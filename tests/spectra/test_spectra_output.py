@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from controller.cli import main
@@ -87,6 +87,8 @@ def test_nan_and_infinity_are_written_as_printf_writes_them() -> None:
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=1, max_size=40),
        st.sampled_from([4, 6]))
+@example([100000000.0], 4)           # an integer part of nine digits: once an IndexError (found by this test)
+@example([-99999999.99995], 4)       # rounds up to nine digits
 def test_any_double_gives_the_bytes_of_printf(values: list[float], decimals: int) -> None:
     got, want = one_column(values, decimals)
     assert got == want
