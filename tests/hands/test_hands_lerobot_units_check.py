@@ -18,11 +18,18 @@ ROOT = Path(__file__).resolve().parents[2]
 TOOL = ROOT / "tools" / "lerobot_units_check.py"
 
 
+def _has_lerobot() -> bool:
+    """LeRobot itself importable here: a package with files, not the namespace that tests/lerobot/
+    makes of the name while tests/ is on sys.path."""
+    spec = importlib.util.find_spec("lerobot")
+    return spec is not None and spec.origin not in (None, "namespace")
+
+
 def _lerobot_python() -> str | None:
     given = os.environ.get("HANDCTL_LEROBOT_PYTHON")
     if given:
         return given
-    return sys.executable if importlib.util.find_spec("lerobot") is not None else None
+    return sys.executable if _has_lerobot() else None
 
 
 @pytest.mark.slow
@@ -39,7 +46,7 @@ def test_handctl_units_are_lerobots() -> None:
 
 def test_the_tool_says_when_there_is_no_lerobot() -> None:
     env = {k: v for k, v in os.environ.items() if k != "HANDCTL_LEROBOT_PYTHON"}
-    if importlib.util.find_spec("lerobot") is not None:
+    if _has_lerobot():
         pytest.skip("this interpreter has LeRobot")
     done = subprocess.run([sys.executable, str(TOOL)], capture_output=True, text=True, timeout=120, env=env,
                           check=False)
