@@ -57,12 +57,15 @@ class Linear:
     inv_down: float
 
 
-def _f(x: float) -> str:
+def float_literal(x: float) -> str:
     """A float as a literal that reads back to the same double."""
     value = float(x)
     if not math.isfinite(value):
         raise ValueError(f"a tick constant must be finite, got {value!r}")
     return repr(value)
+
+
+_f = float_literal   # short, for the generated lines below
 
 
 def _header(name: str, n: int, what: str) -> list[str]:

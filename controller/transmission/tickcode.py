@@ -8,9 +8,10 @@ then ``int`` or ``round``), so every goal is the one the loops gave. Only number
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+
+from controller.model.tickcode import float_literal as _f
 
 GoalFn = Callable[[Sequence[float]], list[int]]
 ClampFn = Callable[[Sequence[int]], "tuple[list[int], int] | None"]   # None: not this many servos
@@ -49,13 +50,6 @@ class FastGoal:
     lo_rad: float
     scale: float
     truncate: bool
-
-
-def _f(x: float) -> str:
-    value = float(x)
-    if not math.isfinite(value):
-        raise ValueError(f"a tick constant must be finite, got {value!r}")
-    return repr(value)
 
 
 def _goal(i: int, g: TendonGoal | LinearGoal | FastGoal) -> str:
