@@ -4,7 +4,10 @@ CHANNELS is the default hand's 15 channels; a hand config lists its own (HandMod
 the vocabulary at the end of this module.
 
 A channel is named ``<finger>.<joint>``; the same names are used in spectrum files, hand configs,
-CSV columns and code.
+CSV columns (``<channel>.deg``, ``<channel>.u``), JSON, the API and code. The one other spelling is
+MuJoCo's: names in an MJCF file have no dots, so ``index.mcp`` is ``index_mcp`` there (``mjcf_name``;
+its tendon ``index_mcp_tendon``, actuator ``index_mcp_act``, sensors ``index_mcp_pos``,
+``index_mcp_force``); ``channel_of_mjcf`` maps back (docs/design.md §2).
 """
 from __future__ import annotations
 
@@ -50,3 +53,18 @@ def is_channel_name(name: str) -> bool:
 def known_channel_names() -> list[str]:
     """Every name ``is_channel_name`` accepts (for "did you mean" hints)."""
     return [f"{f}.{j}" for f in FINGERS for j in FINGER_JOINT_NAMES] + [f"wrist.{j}" for j in WRIST_JOINT_NAMES]
+
+
+def mjcf_name(channel: str) -> str:
+    """``index.mcp`` → ``index_mcp``: a channel's name in MJCF (no dots, MuJoCo Menagerie's style)."""
+    return channel.replace(".", "_")
+
+
+def channel_of_mjcf(name: str) -> str:
+    """``index_mcp`` → ``index.mcp``, the inverse of ``mjcf_name``; KeyError for a name that is not
+    a channel's (a body, a tendon's ``_tendon`` suffix, ...)."""
+    part, sep, joint = name.partition("_")
+    channel = f"{part}.{joint}"
+    if not sep or not is_channel_name(channel):
+        raise KeyError(name)
+    return channel

@@ -1,8 +1,10 @@
 """The package layers: a lower layer never imports a higher one, and firmware_sim never imports controller.
 
 Ranks follow one tick (see controller/*/__init__.py): formats -> config -> model -> motion -> fit (and
-teleop) -> transmission -> play -> calibration | rehab | live -> clinic -> commands -> cli. ``bus`` stands
-apart: it may use config, formats and errors, and only play and above may use it.
+teleop) -> transmission -> play -> calibration | rehab | live | hands | physics -> clinic -> commands -> cli.
+``bus`` stands apart: it may use config, formats and errors, and only play and above may use it.
+The controller reaches firmware_sim only through FIRMWARE_SIM_DOORS: the built-in emulator's starter
+and the physics home's MJCF module (docs/architecture.md, "The boundary with firmware_sim").
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ RANK = {
     "rehab": 7,
     "live": 7,
     "hands": 7,
+    "physics": 7,
     "clinic": 8,
     "commands": 9,
     "cli": 10,
@@ -42,7 +45,15 @@ APART = {("transmission", "fit"), ("fit", "transmission"), ("bus", "fit"), ("bus
          ("teleop", "fit"), ("fit", "teleop"), ("teleop", "transmission"), ("transmission", "teleop"),
          ("teleop", "bus"), ("bus", "teleop"),
          # the clinic drives the hand only through the rehab runner (and play below it)
-         ("clinic", "live"), ("clinic", "calibration"), ("clinic", "hands")}
+         ("clinic", "live"), ("clinic", "calibration"), ("clinic", "hands"),
+         # physics draws and exports a hand; the drivers of a hand show it through commands' wiring
+         *{(a, b) for a in ("physics",) for b in ("calibration", "rehab", "live", "hands")},
+         *{(b, a) for a in ("physics",) for b in ("calibration", "rehab", "live", "hands")}}
+# The only controller modules that may import firmware_sim, and which of its modules each may use.
+FIRMWARE_SIM_DOORS = {
+    "controller/play/target.py": {"firmware_sim", "firmware_sim.emulator", "firmware_sim.yamlfile"},
+    "controller/physics/mjcf.py": {"firmware_sim.mjcf", "firmware_sim.hand"},
+}
 
 
 def _layer(module: str) -> str | None:
@@ -78,6 +89,12 @@ def violations() -> list[str]:
         if own in BASE:
             continue
         for line, module in _imports(path):
+            if module.split(".")[0] == "firmware_sim":
+                door = FIRMWARE_SIM_DOORS.get(f"controller/{rel.as_posix()}", set())
+                if module not in door:
+                    bad.append(f"controller/{rel}:{line}: imports {module}; only {sorted(FIRMWARE_SIM_DOORS)} "
+                               f"may import firmware_sim (docs/architecture.md)")
+                continue
             other = _layer(module)
             if other is None or other in BASE or other == own:
                 continue
@@ -114,6 +131,7 @@ def test_at_most_eight_modules_on_top() -> None:
     [
         ("from controller.play.loop import RealtimeLoop\n", "model imports controller.play.loop"),
         ("from controller import commands\n", "model imports controller.commands"),
+        ("from firmware_sim.mjcf import build_mjcf\n", "imports firmware_sim.mjcf; only"),
     ],
 )
 def test_the_check_catches_an_upward_import(tmp_path: Path, source: str, expected: str,
@@ -124,3 +142,10 @@ def test_the_check_catches_an_upward_import(tmp_path: Path, source: str, expecte
     monkeypatch.setattr(__import__(__name__, fromlist=["ROOT"]), "ROOT", tmp_path)
     (tmp_path / "firmware_sim").mkdir()
     assert any(expected in line for line in violations())
+
+
+def test_only_the_named_doors_import_firmware_sim() -> None:
+    """Every door is used (else it is no longer a door: drop it) and nothing else imports firmware_sim."""
+    users = {f"controller/{p.relative_to(ROOT / 'controller').as_posix()}" for p in _sources("controller")
+             if any(m.split(".")[0] == "firmware_sim" for _, m in _imports(p))}
+    assert users == set(FIRMWARE_SIM_DOORS)

@@ -40,17 +40,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.format == "lerobot":
         return _lerobot(args)
-    from controller.commands._mjcf import describe_setup, hand_side, parse_objects
     from controller.formats.safe_write import AtomicFile, Overwrite, check_destination
+    from controller.physics.mjcf import check_loads, export_mjcf, hand_side, parse_objects
     from controller.play.config import load_play_setup
-    from firmware_sim.mjcf import build_mjcf
 
     check_destination(args.out, Overwrite.REPLACE, flag="--out")
     objects = parse_objects(args.object)
     setup = load_play_setup(args.hand, args.calibration)
-    desc = describe_setup(setup, hand_side(setup, args.side), gravity=args.gravity)
-    xml = build_mjcf(desc, objects)
-    checked = _check_loads(xml)
+    xml, desc = export_mjcf(setup, hand_side(setup, args.side), args.gravity, objects)
+    checked = check_loads(xml)
     try:
         with AtomicFile(args.out, Overwrite.REPLACE, flag="--out") as out:
             out.text.write(xml)
@@ -81,17 +79,3 @@ def _lerobot(args: argparse.Namespace) -> int:
           f"{setup.calibration_file}", file=sys.stderr)
     return 0
 
-
-def _check_loads(xml: str) -> str:
-    """Compile the model when MuJoCo is installed (the [sim] extra); '' when it is not."""
-    try:
-        import mujoco
-    except ImportError:
-        return ""
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    mujoco.mj_step(model, data)
-    warned = [w.number for w in data.warning]
-    if any(warned):
-        raise UserError(f"internal error: the generated model raises MuJoCo warnings {warned}")
-    return mujoco.__version__

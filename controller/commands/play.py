@@ -12,8 +12,7 @@ import json
 import sys
 from typing import Any
 
-from controller.commands._flags import bounded
-from controller.commands._viewer import add_view_flags, open_live_view
+from controller.commands._flags import add_view_flags, bounded, open_live_view
 from controller.errors import UserError
 from controller.formats.bounds import CPU_INDEX, FEEDBACK_EVERY, REPEATS
 

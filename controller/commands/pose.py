@@ -22,8 +22,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from controller.commands._flags import bounded
-from controller.commands._viewer import add_view_flags, open_live_view
+from controller.commands._flags import add_view_flags, bounded, open_live_view
 from controller.errors import UserError
 from controller.formats.bounds import HOLD_S, JOINT_DEG
 

@@ -70,14 +70,13 @@ def _video(args: argparse.Namespace) -> int:
     import os
     import tempfile
 
-    from controller.commands._mjcf import describe_hand, hand_channels, parse_objects
-    from controller.commands._video import Renderer, choose_gl, frames, write_video
     from controller.formats.safe_write import AtomicFile, Overwrite, check_destination
     from controller.model.handfile import load_hand_arg
     from controller.model.pose import Pose
     from controller.motion.load import load_motion
     from controller.motion.render import render
-    from firmware_sim.mjcf import Side
+    from controller.physics.mjcf import Side, describe_hand, hand_channels, parse_objects
+    from controller.physics.video import Renderer, choose_gl, frames, write_video
 
     suffix = os.path.splitext(args.video)[1].lower()
     if suffix not in (".mp4", ".gif"):
@@ -96,7 +95,7 @@ def _video(args: argparse.Namespace) -> int:
     objects = parse_objects(args.object)
     renderer = Renderer(args.renderer)
     choose_gl()
-    from controller.commands._scene import HandScene
+    from controller.physics.scene import HandScene
 
     hand = load_hand_arg(args.hand)
     motion = load_motion(args.gesture, hand, ignore_missing=getattr(args, "ignore_missing", False))

@@ -18,8 +18,7 @@ import os
 import sys
 from typing import Any
 
-from controller.commands._flags import bounded
-from controller.commands._viewer import add_view_flags
+from controller.commands._flags import add_view_flags, bounded
 from controller.errors import EXIT_BUS_FAULT, BusFault, UserError
 from controller.formats.bounds import CPU_INDEX, FEEDBACK_EVERY
 
@@ -247,7 +246,7 @@ def _run_hand(args: argparse.Namespace, options: Any, session: Any, endings: Any
 
 def _open_view(args: argparse.Namespace, hand: Any) -> Any:
     """``--view``: the served hand's states (commanded and measured angles) on the live 3D view."""
-    from controller.commands._viewer import open_live_view
+    from controller.commands._flags import open_live_view
 
     if not args.view:
         return None

@@ -11,8 +11,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from controller.commands._flags import add_ignore_missing
-from controller.commands._viewer import add_view_flags
+from controller.commands._flags import add_ignore_missing, add_view_flags
 from controller.errors import UserError
 
 DESCRIPTION = """\
@@ -66,7 +65,7 @@ def _view_opener(args: argparse.Namespace) -> Any:
     """``--view``: how the session opens its live view once the hand is loaded (None without it)."""
     if not args.view:
         return None
-    from controller.commands._viewer import open_live_view
+    from controller.commands._flags import open_live_view
 
     return lambda setup, title: open_live_view(args, setup, title)
 

@@ -15,9 +15,8 @@ import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from controller.commands._flags import bounded
+from controller.commands._flags import add_view_flags, bounded, open_live_view
 from controller.commands._teleop import add_chain_flags, add_source_flags, camera_spec, settings_of, source_of
-from controller.commands._viewer import add_view_flags, open_live_view
 from controller.errors import UserError
 from controller.formats.bounds import CAMERA_INDEX, RUN_S
 from controller.play.status import StatusLine, StatusSnapshot

@@ -3,7 +3,7 @@
 Renders the gesture or sequence offline (kinematics, dip rule, constraints, as ``render``) and
 plays it on a live 3D view of the hand served at http://127.0.0.1:PORT/ (viser, the optional
 [view] extra; nothing is fetched from the internet). Only browsers that reach it by a loopback name
-(or a name given with ``--allow-host``) are served (controller/commands/_viewer.py). A time slider
+(or a name given with ``--allow-host``) are served (controller/physics/access.py). A time slider
 scrubs, a checkbox pauses; the panel beside the hand shows the spectrum and the constraints acting.
 Ctrl-C ends it.
 """
@@ -43,15 +43,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from controller.commands._mjcf import describe_hand, hand_channels, parse_objects
-    from controller.commands._scene import HandScene
+    from controller.commands._flags import check_port, view_access
     from controller.commands._validation import print_warnings
-    from controller.commands._viewer import Frame, HandViewer, check_port, view_access
     from controller.model.hand import load_hand
     from controller.model.pose import Pose
     from controller.motion.load import load_motion
     from controller.motion.render import render
-    from firmware_sim.mjcf import Side
+    from controller.physics.mjcf import Side, describe_hand, hand_channels, parse_objects
+    from controller.physics.scene import HandScene
+    from controller.physics.viewer import Frame, HandViewer
 
     bounded(args.speed, SPEED, "--speed")
     bounded(args.fps, FPS, "--fps")

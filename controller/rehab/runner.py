@@ -58,7 +58,7 @@ class SessionOptions:
     sim_faults: str | None = None
     keys: bool = True
     bench: bool = False          # servos not strung with tendons: no slack check
-    # --view: opens the live 3D view (setup, title) -> controller.commands._viewer.LiveView; the session
+    # --view: opens the live 3D view (setup, title) -> controller.physics.viewer.LiveView; the session
     # command passes it in (rehab sits below the commands and does not import them)
     view: Callable[[Any, str], Any] | None = None
     # A program that drives the session itself (the clinic): its own controls (pause, resume, skip,
@@ -340,7 +340,7 @@ class _Run:
     setup: PlaySetup
     config: LoopConfig
     view: ProgressView
-    live: Any                  # the --view window (controller.commands._viewer.LiveView), or None
+    live: Any                  # the --view window (controller.physics.viewer.LiveView), or None
     controls: Controls
     log: SessionLog
     started: bool = False      # the session began (its start event is logged)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from controller.cli import main
-from controller.commands._mjcf import describe_setup
+from controller.physics.mjcf import describe_setup
 from controller.play.config import load_play_setup
 from firmware_sim.hand import load_hand_sim
 from firmware_sim.mjcf import (

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from controller.commands._viewer import ViewAccess, host_name, view_access
+from controller.commands._flags import view_access
 from controller.errors import UserError
+from controller.physics.access import ViewAccess, host_name
 
 ROOT = Path(__file__).resolve().parents[2]
 HAND = ROOT / "configs" / "hand.yaml"
@@ -104,7 +105,7 @@ def _ask(port: int, host: str, origin: str | None = None, websocket: bool = Fals
 @pytest.fixture(scope="module")
 def viewer() -> Iterator[object]:
     """One live view of the default hand, as `play --view` opens it, with myhost.local allowed."""
-    from controller.commands._viewer import open_live_view
+    from controller.commands._flags import open_live_view
     from controller.play.config import load_play_setup
 
     args = argparse.Namespace(view=True, view_port=_free_port(), view_allow_host=["myhost.local"])
@@ -185,8 +186,8 @@ def test_view_refuses_bad_flags_in_one_line(capsys, flags, words) -> None:
 def test_a_viser_the_check_cannot_hook_is_refused_not_served_unchecked(monkeypatch) -> None:
     import viser.infra._infra as infra
 
-    from controller.commands._viewer import _import_viser
+    from controller.physics.access import import_viser
 
     monkeypatch.setattr(infra, "websockets", object())      # a viser built some other way
     with pytest.raises(UserError, match="refusing to serve it"):
-        _import_viser()
+        import_viser()

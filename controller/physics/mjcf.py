@@ -1,19 +1,27 @@
-"""The hand config as firmware_sim.mjcf's plain description, built from the controller's own objects.
+"""The hand as a MuJoCo model: the controller's one door to firmware_sim's MJCF generator.
 
-`handctl export mjcf`, `view` and `render --video` use it. The MJCF text itself comes from
-firmware_sim.mjcf (one generator for the controller and the emulator's MuJoCo plant; firmware_sim
-never imports the controller, the controller may use this one module of it). The plant's physics
-constants (tendon stiffness, preload, spring gain) are the emulator's defaults: a config the
-controller accepts has no `sim:` section to change them.
+`handctl export mjcf`, `view` and `render --video` use it. The hand config, servos and calibration
+become firmware_sim.mjcf's plain description (`describe_setup`, `describe_hand`) and its text comes
+from `firmware_sim.mjcf.build_mjcf` (one generator for the exported model and the emulator's MuJoCo
+plant; firmware_sim never imports the controller). The plant's physics constants (tendon stiffness,
+preload, spring gain) are the emulator's defaults: a config the controller accepts has no `sim:`
+section to change them.
+
+What only the exported model has (`export_mjcf`): every joint is damped so that the largest torque
+it can feel moves it at most at its configured `max_speed_dps` (a servo's speed-torque line: the
+emulator's servos limit their own speed, a MuJoCo user's position actuator does not).
 """
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from controller.bus.tables import default_registry
 from controller.errors import UserError
 from controller.model.hand import JointKind
+from controller.names import mjcf_name
 from controller.play.config import PlaySetup
 from firmware_sim.hand import DEFAULTS, link_arms_mm, link_ratio
 from firmware_sim.mjcf import (
@@ -24,10 +32,15 @@ from firmware_sim.mjcf import (
     ObjectDesc,
     ServoDesc,
     Side,
+    build_mjcf,
+    joint_springs,
     nominal_bones,
     parse_object,
     servo_desc,
 )
+
+__all__ = ["HandDesc", "ObjectDesc", "Side", "build_mjcf", "check_loads", "describe_hand", "describe_setup",
+           "export_mjcf", "hand_channels", "hand_side", "parse_objects", "speed_damping"]
 
 DEG = math.pi / 180.0
 
@@ -106,3 +119,68 @@ def hand_channels(hand: Any) -> tuple[str, ...]:
     from controller.names import CHANNELS
 
     return tuple(getattr(hand, "channels", ()) or CHANNELS)
+
+
+def speed_damping(desc: HandDesc, max_speed_rad_s: Mapping[str, float]) -> dict[str, float]:
+    """Per joint the damping d (N·m·s/rad) at which its largest torque moves it at most at its max
+    speed: d = τ_max / ω_max, τ_max = every servo crossing it at its stall force (arm · F) plus its
+    extension spring at the far end of its range. A joint at rest under a bounded torque never
+    exceeds τ_max / d; the statics (where the joint settles) do not change."""
+    springs = joint_springs(desc)
+    torque = {j.channel: 0.0 for j in desc.joints()}
+    for s in desc.servos:
+        for ch, arm in s.arms_m:
+            torque[ch] += abs(arm) * s.force_max_n
+    out = {}
+    for j in desc.joints():
+        spring = springs[j.channel]
+        reach = max(abs(j.lo_rad - spring.springref), abs(j.hi_rad - spring.springref))
+        out[j.channel] = (torque[j.channel] + spring.k_nm_per_rad * reach) / max_speed_rad_s[j.channel]
+    return out
+
+
+_JOINT = re.compile(r'^(\s*<joint name="(?P<name>[^"]+)" [^>]*?damping=")(?P<d>[^"]+)(")', re.MULTILINE)
+
+
+def _with_damping(xml: str, damping: Mapping[str, float]) -> str:
+    """The model with each named joint's damping raised to at least `damping[channel]`."""
+    by_name = {mjcf_name(ch): d for ch, d in damping.items()}
+    seen: set[str] = set()
+
+    def raise_damping(m: re.Match[str]) -> str:
+        name = m.group("name")
+        if name not in by_name:
+            return m.group(0)
+        seen.add(name)
+        value = max(float(m.group("d")), by_name[name])
+        return f"{m.group(1)}{value:.9g}{m.group(4)}"
+
+    out = _JOINT.sub(raise_damping, xml)
+    if seen != set(by_name):
+        raise RuntimeError(f"internal error: joints {sorted(set(by_name) - seen)} not found in the generated model")
+    return out
+
+
+def export_mjcf(setup: PlaySetup, side: Side = Side.RIGHT, gravity: bool = False,
+                objects: Sequence[ObjectDesc] = ()) -> tuple[str, HandDesc]:
+    """`handctl export mjcf`: the model of a loaded hand with its servos, every joint limited to its
+    configured speed (`speed_damping`); the text and the description it was built from."""
+    desc = describe_setup(setup, side, gravity)
+    speeds = {c: setup.hand.joints[c].max_speed_dps * DEG for c in (j.channel for j in desc.joints())}
+    return _with_damping(build_mjcf(desc, objects), speed_damping(desc, speeds)), desc
+
+
+def check_loads(xml: str) -> str:
+    """Compile the model and take one step when MuJoCo is installed (the [sim] extra): MuJoCo's
+    version, or '' when it is not installed; UserError if MuJoCo warns."""
+    try:
+        import mujoco
+    except ImportError:
+        return ""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data)
+    warned = [w.number for w in data.warning]
+    if any(warned):
+        raise UserError(f"internal error: the generated model raises MuJoCo warnings {warned}")
+    return str(mujoco.__version__)

@@ -1,12 +1,6 @@
 """A live 3D view of the hand in the browser (viser, the optional [view] extra).
 
-The page is served by viser from its own bundled client, bound to 127.0.0.1; nothing is fetched
-from the internet. Every request, the page's and the websocket's, is checked before viser sees it
-(``ViewAccess``): its ``Host`` must be a loopback name (localhost, 127.0.0.1, [::1]) with the
-view's port, and its ``Origin``, when it has one, ``http://`` and the same; names given with
-``--view-allow-host`` are accepted too. Anything else is HTTP 403: a page of another site cannot read
-the hand's state through a cross-site websocket, nor through DNS rebinding.
-
+The page is served by viser on 127.0.0.1, every request checked first (``controller.physics.access``).
 The scene is the hand's visual geoms (and any objects), posed at each frame by `HandScene`; beside
 it a panel shows the spectrum (every channel's contraction u as a bar, and its joint angle:
 commanded, and measured when there is feedback) and the constraints acting now.
@@ -15,25 +9,18 @@ serve) lets the realtime loop hand frames over without ever waiting on the brows
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
-import http
-import importlib
 import io
-import re
-import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from controller.errors import UserError
-from controller.extras import missing_extra
-from controller.formats.bounds import PORT
+from controller.physics.access import ViewAccess, building, import_viser
 
 if TYPE_CHECKING:     # the scene needs numpy and MuJoCo: imported only when a view opens
-    from controller.commands._scene import HandScene
+    from controller.physics.scene import HandScene
 
 BAR = 12
 HAND_RGB = (80, 130, 205)      # the hand's colour on the page (objects keep the model's)
@@ -47,112 +34,6 @@ class Frame:
     active: Sequence[str] | None = ()          # constraints acting now (None: not known, e.g. serve's state)
     measured_deg: Sequence[float] | None = None   # from feedback, when playing on a hand
     label: str = ""
-
-
-def _import_viser() -> Any:
-    try:
-        import viser
-    except ImportError:
-        raise missing_extra("the 3D view", "viser", "view") from None
-    _guard_viser()
-    return viser
-
-
-LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]")
-_HOST_NAME = re.compile(r"^(?:[a-z0-9](?:[a-z0-9-]{0,61}[a-z0-9])?)(?:\.[a-z0-9](?:[a-z0-9-]{0,61}[a-z0-9])?)*$"
-                        r"|^\[[0-9a-f:.]+\]$")
-
-
-def host_name(text: str) -> str:
-    """A name for ``--view-allow-host``: a DNS name, an IPv4 address or a bracketed IPv6 one,
-    lower case; UserError for anything else (a port, a scheme, a wildcard)."""
-    name = text.strip().lower()
-    if len(name) > 253 or not _HOST_NAME.match(name):
-        raise UserError(f"--view-allow-host: {text[:60]!r} is not a host name; expected a name such as "
-                        f"myhost.local, an address such as 192.168.1.5 or [fe80::1] (no port, no scheme)")
-    return name
-
-
-@dataclass(frozen=True)
-class ViewAccess:
-    """Which names a browser may reach the view by: the loopback ones and ``extra``, each only with
-    the port the request came in on. ``refusal`` says why a request is refused, or None."""
-
-    extra: tuple[str, ...] = ()
-
-    @property
-    def names(self) -> frozenset[str]:
-        return frozenset(LOOPBACK_NAMES) | frozenset(self.extra)
-
-    def refusal(self, hosts: Sequence[str], origins: Sequence[str], port: int) -> str | None:
-        """``hosts``/``origins``: every Host and Origin header of the request; ``port``: the view's."""
-        if len(hosts) != 1 or not self._ours(hosts[0], port):
-            return "Host"
-        if len(origins) > 1:
-            return "Origin"
-        if origins:
-            scheme, sep, rest = origins[0].partition("://")
-            if scheme.lower() != "http" or not sep or not self._ours(rest, port):
-                return "Origin"
-        return None
-
-    def _ours(self, authority: str, port: int) -> bool:
-        name, sep, number = authority.strip().lower().rpartition(":")
-        if not sep or (":" in name and not name.endswith("]")):    # no port (or a bare IPv6 address: refused)
-            name, number = authority.strip().lower(), "80"
-        return name in self.names and number.isdigit() and int(number) == port
-
-
-_ACCESS_LOCK = threading.Lock()      # one view is built at a time: its rule is the one in _BUILDING
-_BUILDING: list[ViewAccess] = []
-
-
-class _Delegate:
-    """A stand-in for a module that answers some names itself and hands every other to the module."""
-
-    def __init__(self, inner: Any, **own: Any) -> None:
-        self._inner = inner
-        self.__dict__.update(own)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._inner, name)
-
-
-def _guard_viser() -> None:
-    """Make viser's server (``viser.infra._infra``, viser 1.1) open its websocket server through
-    ``_guarded_serve``, which checks every request first; done once. If viser is not built that way
-    the view is refused: it is never served unchecked."""
-    infra: Any = importlib.import_module("viser.infra._infra")
-    current: Any = getattr(infra, "websockets", None)
-    if isinstance(current, _Delegate):
-        return
-    package = getattr(current, "asyncio", None)
-    module = getattr(package, "server", None)
-    serve = getattr(module, "serve", None)
-    if serve is None:
-        raise UserError("the 3D view cannot check its requests' Host and Origin with this viser (expected viser "
-                        "1.1); refusing to serve it")
-    infra.websockets = _Delegate(current, asyncio=_Delegate(package, server=_Delegate(module, serve=_guarded(serve))))
-
-
-def _guarded(serve: Callable[..., Any]) -> Callable[..., Any]:
-    def guarded_serve(*args: Any, **kwargs: Any) -> Any:
-        """``websockets.asyncio.server.serve`` with the rule of the view being built checked first on
-        every request (HTTP and websocket alike), and no Server header."""
-        access = _BUILDING[-1] if _BUILDING else ViewAccess()
-        inner = kwargs.get("process_request")
-
-        def process_request(connection: Any, request: Any) -> Any:
-            port = int(connection.local_address[1])
-            refused = access.refusal(request.headers.get_all("Host"), request.headers.get_all("Origin"), port)
-            if refused is not None:
-                return connection.respond(http.HTTPStatus.FORBIDDEN, f"Forbidden: {refused} not allowed\n")
-            return inner(connection, request) if inner is not None else None
-
-        kwargs["process_request"] = process_request
-        kwargs["server_header"] = None
-        return serve(*args, **kwargs)
-    return guarded_serve
 
 
 def panel_text(channels: Sequence[str], frame: Frame) -> str:
@@ -177,17 +58,13 @@ class HandViewer:
 
     def __init__(self, scene: HandScene, port: int = 8080, title: str = "handctl",
                  access: ViewAccess | None = None) -> None:
-        viser = _import_viser()
+        viser = import_viser()
         import trimesh
 
         self.scene = scene
         self.access = access or ViewAccess()
-        with _ACCESS_LOCK, contextlib.redirect_stdout(io.StringIO()):   # viser prints a banner; handctl the URL
-            _BUILDING.append(self.access)
-            try:
-                self.server = server = viser.ViserServer(host="127.0.0.1", port=port, label=title, verbose=False)
-            finally:
-                _BUILDING.pop()
+        with building(self.access), contextlib.redirect_stdout(io.StringIO()):   # viser prints a banner; handctl the URL
+            self.server = server = viser.ViserServer(host="127.0.0.1", port=port, label=title, verbose=False)
         server.scene.set_up_direction("+z")
         server.initial_camera.position = (0.20, -0.27, 0.17)
         server.initial_camera.look_at = (0.0, 0.0, 0.09)
@@ -288,8 +165,8 @@ class LiveView:
 
     def __init__(self, setup: Any, port: int, title: str, label: Callable[[], str] | None = None,
                  access: ViewAccess | None = None) -> None:
-        from controller.commands._mjcf import describe_setup, hand_channels, hand_side
-        from controller.commands._scene import HandScene
+        from controller.physics.mjcf import describe_setup, hand_channels, hand_side
+        from controller.physics.scene import HandScene
 
         self.channels = hand_channels(setup.hand)
         self.viewer = HandViewer(HandScene(describe_setup(setup, hand_side(setup, None)), self.channels), port,
@@ -343,39 +220,6 @@ class LiveView:
     def close(self) -> None:
         self.feeder.close()
         self.viewer.close()
-
-
-ALLOW_HOST_HELP = ("also answer browsers that reach the view by NAME (a name of this machine that resolves to "
-                   "127.0.0.1); repeatable. Default: localhost, 127.0.0.1 and [::1] only")
-
-
-def add_view_flags(p: argparse.ArgumentParser) -> None:
-    """`--view`, `--view-port` and `--view-allow-host` (every command that drives a hand)."""
-    p.add_argument("--view", action="store_true",
-                   help="watch the hand live in the browser at http://127.0.0.1:PORT/ (the [view] extra)")
-    p.add_argument("--view-port", type=int, default=8080, metavar="PORT", help="port of --view (default 8080)")
-    p.add_argument("--view-allow-host", action="append", default=[], metavar="NAME", help=ALLOW_HOST_HELP)
-
-
-def view_access(names: Sequence[str]) -> ViewAccess:
-    """The access rule for the names of ``--view-allow-host`` / ``view --allow-host`` (checked)."""
-    return ViewAccess(tuple(dict.fromkeys(host_name(n) for n in names)))
-
-
-def check_port(port: int, flag: str) -> int:
-    if not PORT.contains(port):
-        raise UserError(f"{flag} must be {PORT.lo:g}..{PORT.hi:g}, got {port}")
-    return port
-
-
-def open_live_view(args: argparse.Namespace, setup: Any, title: str) -> LiveView | None:
-    """The live view when `--view` is given (None otherwise); says where it listens in one line."""
-    if not getattr(args, "view", False):
-        return None
-    port = check_port(args.view_port, "--view-port")
-    live = LiveView(setup, port, title, access=view_access(getattr(args, "view_allow_host", None) or ()))
-    print(f"handctl: live view at {live.viewer.where()}", file=sys.stderr)
-    return live
 
 
 class ViewSource:

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from controller.commands._scene import HandScene
 from controller.errors import UserError
 from controller.extras import missing_extra
+from controller.physics.scene import HandScene
 
 GL_BACKENDS = ("egl", "osmesa")
 

@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 
 from controller.extras import missing_extra
-from firmware_sim.mjcf import HandDesc, ObjectDesc, build_mjcf, mjcf_name
+from controller.names import mjcf_name
+from controller.physics.mjcf import HandDesc, ObjectDesc, build_mjcf
 
 DEG = np.pi / 180.0
 
