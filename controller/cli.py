@@ -85,9 +85,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
+def innermost(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The parser of the (sub)command the arguments chose: ``handctl import orca`` → import orca's."""
+    while True:
+        chosen = None
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                name = getattr(args, action.dest, None) if action.dest != argparse.SUPPRESS else None
+                chosen = action.choices.get(name) if isinstance(name, str) else None
+        if chosen is None:
+            return parser
+        parser = chosen
+
+
 def _main(argv: Sequence[str] | None, mask: set[int]) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:      # argparse leaves them to the top parser: say so with the subcommand's usage (exit 2)
+        innermost(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
     if getattr(args, "command", None) not in HANDLES_STOP_SIGNALS:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     if not getattr(args, "func", None):

@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from controller.physics.access import ViewAccess
     from controller.physics.viewer import LiveView
 
+FORCE_HELP = "replace output files that exist (every command refuses to overwrite a file without it)"
 IGNORE_MISSING_HELP = "skip the channels the hand does not have (default: one error naming the channel)"
 
 
@@ -22,6 +23,12 @@ def add_ignore_missing(p: Any) -> None:
     warning instead of failing (docs/hands.md); for every gesture the command loads, a
     sequence's steps and a session's gesture blocks too."""
     p.add_argument("--ignore-missing", action="store_true", help=IGNORE_MISSING_HELP)
+
+
+def add_force(p: Any) -> None:
+    """``--force``: the one rule of every command that writes a file, an existing file is refused
+    without it (``Overwrite.REFUSE``; docs/cli.md)."""
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
 
 
 def bounded(value: float | None, bound: Bound, flag: str, unit: str = "") -> float | None:

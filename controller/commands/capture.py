@@ -52,7 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from controller.formats import safe_write
     from controller.formats.safe_write import Overwrite
-    from controller.teleop.export import recording_text
+    from controller.teleop.export import about_path, about_text, recording_text
     from controller.teleop.frames import load_clip
     from controller.teleop.pipeline import process_clip
 
@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     bounded(args.duration, RUN_S, "--duration", " s")
     bounded(args.camera, CAMERA_INDEX, "--camera")
     safe_write.check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
+    safe_write.check_destination(about_path(args.out), Overwrite.REFUSE, args.force, "--out (its .about.json)")
     if args.save_landmarks:
         if kind == "clip":
             raise UserError("--save-landmarks is for camera and video input; SOURCE is already a landmark clip")
@@ -72,10 +73,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"only {result.t.shape[0]} of {len(clip)} frames show a hand (score >= "
                         f"{settings.min_score:g}); nothing to record", clip.source)
     name = os.path.basename(str(where)) if kind != "camera" else f"camera {where}"
-    comment = (f"handctl capture of {name}: {result.t.shape[0]} of {len(clip)} frames used, {result.dropouts} "
-               f"without a hand, {result.rejected} below score {settings.min_score:g}")
-    safe_write.write_text(args.out, recording_text(result, comment, float(clip.t[0])), Overwrite.REFUSE,
-                          args.force, "--out")
+    safe_write.write_text(args.out, recording_text(result, float(clip.t[0])), Overwrite.REFUSE, args.force, "--out")
+    safe_write.write_text(about_path(args.out), about_text(source=name, frames=len(clip), used=int(result.t.shape[0]),
+                                                           without_hand=result.dropouts, below_score=result.rejected,
+                                                           min_score=settings.min_score),
+                          Overwrite.REFUSE, args.force, "--out (its .about.json)")
     print(f"captured {len(result.channels)} channel(s) from {result.t.shape[0]} frame(s) of {name} "
           f"({float(result.t[-1] - result.t[0]):.2f} s; {result.dropouts} without a hand, {result.rejected} "
           f"below score {settings.min_score:g}) -> {args.out}", file=sys.stdout)

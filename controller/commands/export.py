@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from controller.commands._flags import add_force
 from controller.errors import UserError
 
 
@@ -34,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--object", metavar="SPEC", action="append", default=[],
                    help="an object fixed in the scene, e.g. cylinder:radius=0.03,height=0.12,pos=0,-0.04,0.12")
     p.add_argument("--out", metavar="FILE.xml", required=True, help="where to write the model")
+    add_force(p)
     p.set_defaults(func=run)
 
 
@@ -44,13 +46,13 @@ def run(args: argparse.Namespace) -> int:
     from controller.physics.mjcf import check_loads, export_mjcf, hand_side, parse_objects
     from controller.play.config import load_play_setup
 
-    check_destination(args.out, Overwrite.REPLACE, flag="--out")
+    check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     objects = parse_objects(args.object)
     setup = load_play_setup(args.hand, args.calibration)
     xml, desc = export_mjcf(setup, hand_side(setup, args.side), args.gravity, objects)
     checked = check_loads(xml)
     try:
-        with AtomicFile(args.out, Overwrite.REPLACE, flag="--out") as out:
+        with AtomicFile(args.out, Overwrite.REFUSE, args.force, "--out") as out:
             out.text.write(xml)
     except OSError as err:
         raise UserError(f"cannot write {args.out}: {err.strerror}") from None
@@ -68,11 +70,11 @@ def _lerobot(args: argparse.Namespace) -> int:
     for flag, value in (("--side", args.side), ("--gravity", args.gravity), ("--object", args.object)):
         if value:
             raise UserError(f"{flag} is for export mjcf; a LeRobot calibration has no scene")
-    check_destination(args.out, Overwrite.REPLACE, flag="--out")
+    check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     setup = load_play_setup(args.hand, args.calibration)
     lr = from_calibration(setup.calibration, setup.specs)
     try:
-        write_text(args.out, format_lerobot(lr), Overwrite.REPLACE, flag="--out")
+        write_text(args.out, format_lerobot(lr), Overwrite.REFUSE, args.force, "--out")
     except OSError as err:
         raise UserError(f"cannot write {args.out}: {err.strerror}") from None
     print(f"wrote {args.out}: LeRobot calibration of {setup.hand.name}, {len(lr.motors)} motors from "

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.commands._flags import add_ignore_missing
+from controller.commands._flags import add_force, add_ignore_missing
 from controller.errors import UserError
 
 
@@ -17,6 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hand", metavar="HAND", help="hand config (default: configs/hand.yaml)")
     p.add_argument("--rate", metavar="HZ", type=float, default=200.0, help="samples per second (default 200)")
     add_ignore_missing(p)
+    add_force(p)
     p.set_defaults(func=run)
 
 
@@ -31,15 +32,15 @@ def run(args: argparse.Namespace) -> int:
 
     check_rate(args.rate)
     check_output_format(args.out)
-    check_destination(args.out, Overwrite.REPLACE, flag="--out")
+    check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     hand = load_hand_arg(args.hand)
     motion = load_motion(args.gesture, hand, ignore_missing=args.ignore_missing)
     print_warnings(motion.warnings)
     rendered = render(motion, Pose(hand, motion.given), rate=args.rate)
     try:
-        with AtomicFile(args.out, Overwrite.REPLACE, flag="--out", binary=True) as out:
+        with AtomicFile(args.out, Overwrite.REFUSE, args.force, "--out", binary=True) as out:
             plot_motion(motion, rendered, hand, out.binary, fmt=args.out.rsplit(".", 1)[-1].lower())
     except OSError as err:
         raise UserError(f"cannot write {args.out}: {err.strerror}") from None
-    print(f"wrote {args.out}" + (" (replaced the previous file)" if out.replaced else ""), file=sys.stderr)
+    print(f"wrote {args.out}" + (" (replaced the previous file: --force)" if out.replaced else ""), file=sys.stderr)
     return 0

@@ -22,7 +22,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from controller.commands._flags import add_view_flags, bounded, open_live_view
+from controller.commands._flags import add_force, add_view_flags, bounded, open_live_view
 from controller.errors import UserError
 from controller.formats.bounds import HOLD_S, JOINT_DEG
 
@@ -56,6 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dry-run", action="store_true", help="no bus: print the posture and goals (with --hold: the "
                                                           "goal lines play --dry-run prints)")
     p.add_argument("--goals-json", metavar="FILE", help="write the joints and goals as JSON (- = standard output)")
+    add_force(p)
     add_view_flags(p)
     p.set_defaults(func=run)
 
@@ -187,12 +188,22 @@ def run(args: argparse.Namespace) -> int:
             from controller.formats.safe_write import Overwrite, write_text
 
             try:
-                write_text(args.goals_json, text, Overwrite.REPLACE, flag="--goals-json")
+                write_text(args.goals_json, text, Overwrite.REFUSE, args.force, "--goals-json")
             except OSError as err:
                 raise UserError(f"--goals-json: cannot write {args.goals_json}: {err.strerror}") from None
     if args.dry_run and args.hold is None:
+        if args.goals_json != "-":      # standard output is the JSON's then
+            print(dry_run_text(hand.channels, joints, setup.mapping.ids, goals))
         return 0
     return _move(args, setup, joints, active)
+
+
+def dry_run_text(channels: Sequence[str], joints: Sequence[float], ids: Sequence[int], goals: Sequence[int]) -> str:
+    """What `pose --dry-run` would do: the posture the hand would take and the goal of every servo."""
+    lines = ["dry run (no bus): the hand would move to", *(f"  {c:<12} {j:8.2f}°" for c, j in zip(channels, joints,
+                                                                                           strict=True)),
+             "with the goals", *(f"  servo {sid:>3} {g:6d} ticks" for sid, g in zip(ids, goals, strict=False))]
+    return "\n".join(lines)
 
 
 def _move(args: argparse.Namespace, setup: Any, joints: list[float], active: tuple[str, ...]) -> int:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.commands._flags import add_ignore_missing
+from controller.commands._flags import add_force, add_ignore_missing
 from controller.errors import UserError
 
 
@@ -21,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write here instead of standard output (CSV); .npz or .parquet: the same columns, "
                         "unrounded, in numpy's or Parquet's format (.parquet needs the [parquet] extra)")
     add_ignore_missing(p)
+    add_force(p)
     p.add_argument("--video", metavar="FILE.mp4|.gif",
                    help="draw the hand instead, offscreen, into a video (the [video] extra; --rate is its fps)")
     p.add_argument("--size", metavar="WxH", default="640x480", help="with --video: frame size (default 640x480)")
@@ -47,18 +48,18 @@ def run(args: argparse.Namespace) -> int:
     fmt = TableFormat.CSV
     if args.out:
         fmt = table_format(args.out, "--out")
-        check_destination(args.out, Overwrite.REPLACE, flag="--out")
+        check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     hand = load_hand_arg(args.hand)
     motion = load_motion(args.gesture, hand, ignore_missing=args.ignore_missing)
     print_warnings(motion.warnings)
     rendered = render(motion, Pose(hand, motion.given), rate=args.rate)
     if args.out:
         try:
-            with AtomicFile(args.out, Overwrite.REPLACE, flag="--out", binary=True) as out:
+            with AtomicFile(args.out, Overwrite.REFUSE, args.force, "--out", binary=True) as out:
                 write_output(rendered, out.binary, fmt)
         except OSError as err:
             raise UserError(f"cannot write {args.out}: {err.strerror}") from None
-        replaced = " (replaced the previous file)" if out.replaced else ""
+        replaced = " (replaced the previous file: --force)" if out.replaced else ""
         print(f"wrote {args.out}{replaced}: {len(rendered.t)} rows, {rendered.t[-1]:g} s at {args.rate:g} Hz",
               file=sys.stderr)
     else:
@@ -91,7 +92,7 @@ def _video(args: argparse.Namespace) -> int:
         raise UserError(f"--size {args.size}: width and height must be even, 16..4096")
     if args.rate > 120:
         raise UserError(f"--rate {args.rate:g}: a video's frame rate must be at most 120")
-    check_destination(args.video, Overwrite.REPLACE, flag="--video")
+    check_destination(args.video, Overwrite.REFUSE, args.force, "--video")
     objects = parse_objects(args.object)
     renderer = Renderer(args.renderer)
     choose_gl()
@@ -108,7 +109,7 @@ def _video(args: argparse.Namespace) -> int:
         temp = os.path.join(tmp, "video" + suffix)
         count = write_video(temp, images, args.rate)
         try:
-            with AtomicFile(args.video, Overwrite.REPLACE, flag="--video", binary=True) as out, open(temp, "rb") as src:
+            with AtomicFile(args.video, Overwrite.REFUSE, args.force, "--video", binary=True) as out, open(temp, "rb") as src:
                 out.binary.write(src.read())
         except OSError as err:
             raise UserError(f"cannot write {args.video}: {err.strerror}") from None

@@ -11,7 +11,7 @@ import argparse
 import math
 import os
 
-from controller.commands._flags import add_ignore_missing
+from controller.commands._flags import add_force, add_ignore_missing
 from controller.errors import UserError
 
 
@@ -35,8 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", metavar="HZ", type=float, default=100.0, help="render rate for --render (default 100)")
     p.add_argument("--list", action="store_true", help="list the gesture library and exit")
     add_ignore_missing(p)
-    p.add_argument("--force", action="store_true", help="replace --out if it exists (it is refused otherwise; "
-                                                        "--render is always replaced, and said so)")
+    add_force(p)
     p.set_defaults(func=run)
 
 
@@ -84,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         check_destination(args.out, Overwrite.REFUSE, args.force, "--out")
     if args.render:
-        check_destination(args.render, Overwrite.REPLACE, flag="--render")
+        check_destination(args.render, Overwrite.REFUSE, args.force, "--render")
     hand = load_hand_arg(args.hand)
     library = os.path.abspath(args.library) if args.library else None
     with ignoring_missing(args.ignore_missing):
@@ -110,10 +109,10 @@ def run(args: argparse.Namespace) -> int:
         check_rate(args.rate)
         rendered = render(motion, Pose(hand, motion.given), rate=args.rate)
         try:
-            with AtomicFile(args.render, Overwrite.REPLACE, flag="--render") as out:
+            with AtomicFile(args.render, Overwrite.REFUSE, args.force, "--render") as out:
                 write_csv(rendered, out.text)
         except OSError as err:
             raise UserError(f"cannot write {args.render}: {err.strerror}") from None
-        replaced = " (replaced the previous file)" if out.replaced else ""
+        replaced = " (replaced the previous file: --force)" if out.replaced else ""
         print(f"wrote {args.render}{replaced}: {len(rendered.t)} rows at {args.rate:g} Hz")
     return 0

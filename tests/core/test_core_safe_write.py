@@ -140,7 +140,7 @@ def test_session_log_refuses_a_dangling_link(tmp_path) -> None:
 
 
 # -- the commands ------------------------------------------------------------------------------------
-def test_render_out_refuses_a_link_and_says_it_replaced_a_file(tmp_path, capsys) -> None:
+def test_render_out_refuses_a_link_and_an_existing_file_and_says_force_replaced_it(tmp_path, capsys) -> None:
     target = victim(tmp_path)
     link = planted_link(tmp_path, "link.csv", target)
     assert main(["render", GESTURE, "--out", str(link)]) == 1
@@ -150,8 +150,10 @@ def test_render_out_refuses_a_link_and_says_it_replaced_a_file(tmp_path, capsys)
     out = tmp_path / "r.csv"
     out.write_text("old\n")
     out.chmod(0o644)
-    assert main(["render", GESTURE, "--out", str(out)]) == 0
-    assert "replaced the previous file" in capsys.readouterr().err
+    assert main(["render", GESTURE, "--out", str(out)]) == 1      # one rule for every command: --force
+    assert "exists; refusing to overwrite" in capsys.readouterr().err and out.read_text() == "old\n"
+    assert main(["render", GESTURE, "--out", str(out), "--force"]) == 0
+    assert "replaced the previous file: --force" in capsys.readouterr().err
     assert out.read_text().startswith("t,") and stat.S_IMODE(out.stat().st_mode) == 0o644
     no_temp_files(tmp_path)
 

@@ -209,3 +209,23 @@ def test_a_video_file_goes_through_opencv_to_mediapipes_landmarker(tmp_path: Pat
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"cannot open video {unreadable}" in err, err
     assert not out.exists()
+
+
+def test_the_capture_csv_opens_without_options_and_its_provenance_is_beside_it(tmp_path: Path) -> None:
+    """No comment line in the CSV (numpy's names=True would take it for the header, pandas too):
+    what it was captured from is in RECORDING.about.json; that sidecar is refused without --force too."""
+    import json
+
+    t, pts, _ = gesture_clip("three", 30.0, seed=4)
+    clip = write_jsonl(tmp_path / "film.jsonl", t, pts, "Right", world=True)
+    rec = tmp_path / "rec.csv"
+    assert main(["capture", str(clip), "--out", str(rec)]) == 0
+    assert rec.read_text().startswith("t,thumb.cmc.deg,")
+    table = np.genfromtxt(rec, names=True, delimiter=",")
+    assert table.dtype.names[0] == "t" and len(table) > 10 and not np.isnan(table["t"]).any()
+    about = json.loads((tmp_path / "rec.about.json").read_text())
+    assert about["written_by"] == "handctl capture" and about["source"] == "film.jsonl"
+    assert about["used"] == len(table)
+    rec.unlink()
+    assert main(["capture", str(clip), "--out", str(rec)]) == 1      # the sidecar is still there
+    assert main(["capture", str(clip), "--out", str(rec), "--force"]) == 0
