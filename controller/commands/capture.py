@@ -86,14 +86,16 @@ def run(args: argparse.Namespace) -> int:
 
 def _film(kind: str, where: int | str, args: argparse.Namespace) -> Clip:
     """Frames from a video or camera, gathered into a clip (Ctrl-C ends a camera capture)."""
+    from controller.commands._progress import Stage
     from controller.teleop.camera import camera_frames
     from controller.teleop.frames import Clip
 
     spec = camera_spec(kind, where, args, args.duration)
     frames = []
     try:
-        for frame, _ in camera_frames(spec):
-            frames.append(frame)
+        with Stage(f"finding the hand in {'camera ' if kind == 'camera' else ''}{where}", unit="frame") as stage:
+            for frame, _ in stage.wrap(camera_frames(spec)):
+                frames.append(frame)
     except KeyboardInterrupt:
         if kind != "camera":
             raise

@@ -49,6 +49,7 @@ def parse_fraction(text: str, flag: str) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
+    from controller.commands._progress import Stage
     from controller.fit.binary import is_binary_recording, load_binary_recording
     from controller.fit.recording import load_recording
     from controller.fit.segments import DEFAULT_TOLERANCE_DEG, fit_recording
@@ -67,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
     channels = tuple(getattr(hand, "channels", ()) or ()) or CHANNELS
     load = load_binary_recording if is_binary_recording(args.recording) else load_recording
     recording = load(args.recording, channels)
-    fit = fit_recording(recording, hand, tolerance)
+    with Stage(f"fitting {os.path.basename(args.recording)}", total=len(recording.channels), unit="channel") as stage:
+        fit = fit_recording(recording, hand, tolerance, on_channel=lambda _name: stage.update())
     name = args.name or default_name(args.out)
     description = args.description or f"Fitted from {os.path.basename(args.recording)} by handctl fit."
     hand_source = str(getattr(hand, "source", args.hand or "configs/hand.yaml"))

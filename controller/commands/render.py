@@ -71,6 +71,7 @@ def _video(args: argparse.Namespace) -> int:
     import os
     import tempfile
 
+    from controller.commands._progress import Stage
     from controller.formats.safe_write import AtomicFile, Overwrite, check_destination
     from controller.model.handfile import load_hand_arg
     from controller.model.pose import Pose
@@ -107,7 +108,8 @@ def _video(args: argparse.Namespace) -> int:
     what, images = frames(scene, rendered.theta.tolist(), width, height, renderer)
     with tempfile.TemporaryDirectory() as tmp:
         temp = os.path.join(tmp, "video" + suffix)
-        count = write_video(temp, images, args.rate)
+        with Stage(f"drawing {os.path.basename(args.video)} with {what}", total=len(rendered.t), unit="frame") as stage:
+            count = write_video(temp, stage.wrap(images), args.rate)
         try:
             with AtomicFile(args.video, Overwrite.REFUSE, args.force, "--video", binary=True) as out, open(temp, "rb") as src:
                 out.binary.write(src.read())

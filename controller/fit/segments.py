@@ -958,9 +958,11 @@ def measured(recording: Recording, hand: HandModel) -> tuple[np.ndarray, np.ndar
     return theta, np.asarray(hand.kinematics.u_from_theta(theta), dtype=float), clipped
 
 
-def fit_recording(recording: Recording, hand: HandModel, tolerance_deg: float = DEFAULT_TOLERANCE_DEG) -> RecordingFit:
+def fit_recording(recording: Recording, hand: HandModel, tolerance_deg: float = DEFAULT_TOLERANCE_DEG,
+                  on_channel: Callable[[str], None] | None = None) -> RecordingFit:
     """Fit every channel of a recording (``controller.fit.recording.Recording``) on ``hand``; linear
-    joints fit in their own u (docs/hands.md), like the chord joints."""
+    joints fit in their own u (docs/hands.md), like the chord joints. ``on_channel(name)`` is called
+    after each channel (the command's progress)."""
     start = time.perf_counter()
     index = channel_index(hand)
     theta, u, clipped = measured(recording, hand)
@@ -973,6 +975,8 @@ def fit_recording(recording: Recording, hand: HandModel, tolerance_deg: float = 
         i = index[channel]
         channels[channel] = fit_channel(recording.t, u[:, i], theta[:, i],
                                         channel_theta_of_u(hand.kinematics, i, u0), tolerance_deg)
+        if on_channel is not None:
+            on_channel(channel)
     t = recording.t
     return RecordingFit(recording.source, float(t[0]), float(t[-1] - t[0]), int(t.shape[0]), tolerance_deg,
                         channels, {c: u[:, index[c]] for c in channels}, recording.missing,

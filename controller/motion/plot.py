@@ -279,3 +279,31 @@ def _draw_finger(ax: Axes, finger: str, bones: tuple[float, float, float], angle
             solid_capstyle="round", zorder=1)
     ax.plot(pts[:, 0], pts[:, 1], color=FINGER_COLOURS[finger], linewidth=2.4 if moving else 1.4,
             alpha=1.0 if moving else 0.55, marker="o", markersize=3.2 if moving else 2.0, zorder=2)
+
+
+def plot_recording(title: str, t: np.ndarray, theta: dict[str, np.ndarray], u: dict[str, np.ndarray],
+                   out_path: str | IO[bytes], fmt: str | None = None) -> None:
+    """A recording (or a render or play CSV) over time: the contraction u of each recorded channel
+    (what the hand needs for its angles) above its joint angle, one line per channel in the figure's
+    colours; saved like ``plot_motion``."""
+    new_figure = _matplotlib()
+    fig = new_figure(figsize=(12.0, 7.2), dpi=100, layout="constrained")
+    ax_u = fig.add_subplot(2, 1, 1)
+    ax_th = fig.add_subplot(2, 1, 2, sharex=ax_u)
+    fig.suptitle(title if len(title) < 120 else title[:117] + "...", fontsize=13)
+    for c, values in u.items():
+        colour, style = _style(c)
+        ax_u.plot(t, values, color=colour, linestyle=style, linewidth=_width(c, 1.6), label=c)
+    for c, values in theta.items():
+        colour, style = _style(c)
+        ax_th.plot(t, values, color=colour, linestyle=style, linewidth=_width(c, 1.6), label=f"{c} θ")
+    ax_u.set_ylim(-0.02, 1.02)
+    ax_u.set_ylabel("contraction u (normalized)")
+    ax_u.set_title("contraction u of the recorded angles (through the hand model)", fontsize=10, loc="left")
+    ax_th.set_xlabel("time t (s)")
+    ax_th.set_ylabel("joint angle θ (degrees, flexion +)")
+    ax_th.set_title("recorded joint angles", fontsize=10, loc="left")
+    for ax in (ax_u, ax_th):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    fig.savefig(out_path, format=fmt)

@@ -22,6 +22,7 @@ WRITERS = [
     ("render-csv", ["render", ONE, "--out", "{out}"], "out.csv"),
     ("render-npz", ["render", ONE, "--out", "{out}"], "out.npz"),
     ("plot", ["plot", ONE, "--rate", "20", "--out", "{out}"], "out.png"),
+    ("plot-recording", ["plot", "{recording}", "--out", "{out}"], "out.png"),
     ("export-mjcf", ["export", "mjcf", "--out", "{out}"], "out.xml"),
     ("export-lerobot", ["export", "lerobot", "--hand", HOPEJR, "--out", "{out}"], "out.json"),
     ("sequence-render", ["sequence", "one two", "--render", "{out}"], "out.csv"),
