@@ -10,6 +10,7 @@ serve) lets the realtime loop hand frames over without ever waiting on the brows
 from __future__ import annotations
 
 import contextlib
+import html
 import io
 import threading
 import time
@@ -22,7 +23,11 @@ from controller.physics.access import ViewAccess, building, import_viser
 if TYPE_CHECKING:     # the scene needs numpy and MuJoCo: imported only when a view opens
     from controller.physics.scene import HandScene
 
-BAR = 12
+PANEL_PRE = ('<pre style="font-family: ui-monospace, monospace; font-size: 11px; line-height: 1.35; margin: 0; '
+             'padding: 2px 10px 10px; '
+             'white-space: pre">')
+BAR = 8                        # the u bar's width in characters (panel lines of 34, 47 with the hand's)
+PANEL_CHARS = 52               # what the "large" panel holds at 11 px (6.6 px a character, 384 px less padding)
 HAND_RGB = (80, 130, 205)      # the hand's colour on the page (objects keep the model's)
 
 
@@ -36,20 +41,29 @@ class Frame:
     label: str = ""
 
 
+def _deg(value: float) -> float:
+    """An angle as shown: to 0.1°, never "-0.0"."""
+    return round(float(value), 1) + 0.0
+
+
+def _cut(line: str) -> str:
+    return line if len(line) <= PANEL_CHARS else line[: PANEL_CHARS - 3] + "..."
+
+
 def panel_text(channels: Sequence[str], frame: Frame) -> str:
     """The spectrum panel: one line per channel, then the active constraints (monospace)."""
-    lines = [f"t = {frame.t:7.2f} s  {frame.label}".rstrip(), ""]
+    lines = [f"t = {frame.t:7.2f} s", *([_cut(frame.label)] if frame.label else []), ""]
     for i, ch in enumerate(channels):
         u = frame.u[i] if frame.u is not None else None
         bar = "" if u is None else "#" * round(max(0.0, min(1.0, u)) * BAR)
         ustr = "      " if u is None else f"u {u:4.2f}"
-        line = f"{ch:11s} {ustr} {bar:<{BAR}s} {frame.theta_deg[i]:7.1f}°"
+        line = f"{ch:10s} {ustr} {bar:<{BAR}s} {_deg(frame.theta_deg[i]):6.1f}°"
         if frame.measured_deg is not None:
-            line += f"  hand {frame.measured_deg[i]:7.1f}°"
+            line += f" hand {_deg(frame.measured_deg[i]):6.1f}°"
         lines.append(line)
     if frame.active is not None:
         lines += ["", "active constraints:" if frame.active else "active constraints: none"]
-        lines += [f"  {name}" for name in frame.active]
+        lines += [_cut(f"  {name}") for name in frame.active]
     return "\n".join(lines)
 
 
@@ -82,14 +96,17 @@ class HandViewer:
             self.handles.append(server.scene.add_mesh_simple(f"/hand/{g.name}", mesh.vertices, mesh.faces,
                                                              color=color))
         server.scene.add_grid("/floor", width=0.4, height=0.4, cell_size=0.02, position=(0.0, 0.0, -0.001))
-        server.gui.add_markdown(f"**{title}**")
-        self.panel = server.gui.add_markdown(self._code(panel_text(scene.channels, Frame(0.0, [0.0] * len(
+        # the title is the panel's label already; the panel is as wide as its longest line (with the hand's
+        # angles too: "large"), nothing above the spectrum
+        server.gui.configure_theme(control_width="large", show_share_button=False)
+        self.panel = server.gui.add_html(self._code(panel_text(scene.channels, Frame(0.0, [0.0] * len(
             scene.channels)))))
         self._lock = threading.Lock()
 
     @staticmethod
     def _code(text: str) -> str:
-        return "```\n" + text + "\n```"
+        """The panel as preformatted HTML in a size that fits the panel's width (PANEL_CHARS)."""
+        return PANEL_PRE + html.escape(text) + "</pre>"
 
     @property
     def port(self) -> int:
@@ -173,6 +190,10 @@ class LiveView:
                                  title=title, access=access)
         self.label = label
         self._u = setup.hand.kinematics.u_from_theta_tick
+        # until the first frame: the hand at rest, saying so (never an empty panel while a hand starts)
+        u0 = [float(x) for x in setup.hand.u0]
+        self.viewer.show(Frame(0.0, list(setup.hand.kinematics.theta_deg_tick(u0)), u0, None, None,
+                               "starting the hand..."))
         self.latest: _Tick | None = None
         self._shown: _Tick | None = None
         self._poll: Callable[[], Frame | None] = self._frame

@@ -130,6 +130,7 @@ def test_the_view_page_shows_the_hand_moving(tmp_path):
         print(f"values after {time.monotonic() - t_nav:.1f} s")
         assert len(set(values)) >= 2, f"the index.mcp value on the page did not change: {values}"
         assert "active constraints" in browser.text()
+        assert _panel_fits(browser), "the panel's text is wider than the panel"
         canvases = browser.call("Runtime.evaluate", expression="document.querySelectorAll('canvas').length",
                                 returnByValue=True)["result"]["value"]
         assert canvases >= 1
@@ -163,6 +164,13 @@ MEASURED = re.compile(r"index\.mcp\s+(?:u\s+[\d.]+\s+#*\s+)?(-?[\d.]+)°\s+hand\
 STAMP = re.compile(r"t =\s+(-?[\d.]+) s")
 
 
+def _panel_fits(browser: DevTools) -> bool:
+    """The spectrum panel's text is no wider than its panel (no horizontal scrolling)."""
+    js = ("(() => { const pre = document.querySelector('pre'); if (!pre) return false;"
+          " return pre.scrollWidth <= pre.parentElement.clientWidth; })()")
+    return bool(browser.call("Runtime.evaluate", expression=js, returnByValue=True)["result"].get("value"))
+
+
 def _watch_live(tmp_path: Path, argv: list[str], want: str, changes: re.Pattern[str] = MEASURED,
                 group: int = 2) -> tuple[str, str]:
     """Run `handctl ARGV --view` on the built-in emulator, open its page in headless Chromium and wait
@@ -187,6 +195,7 @@ def _watch_live(tmp_path: Path, argv: list[str], want: str, changes: re.Pattern[
             time.sleep(0.5)
         assert len(set(seen)) >= 2, f"no live value on the page: {seen}"
         assert want in text, text
+        assert _panel_fits(browser), "the panel's text is wider than the panel"
     finally:
         if browser is not None:
             browser.close()
