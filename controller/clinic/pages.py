@@ -20,7 +20,6 @@ from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 from starlette.middleware import Middleware
-from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, RedirectResponse, Response, StreamingResponse
 from starlette.routing import Mount, Route
@@ -34,6 +33,7 @@ from controller.clinic.web import (
     BodyLimit,
     ClinicConfig,
     Forbidden,
+    HostCheck,
     Who,
     browser_csrf,
     check_csrf,
@@ -492,7 +492,7 @@ def build_app(cfg: ClinicConfig) -> Starlette:
         Route("/audit", page(audit)),
         Mount("/static", StaticFiles(directory=str(HERE / "static")), name="static"),
     ]
-    middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=cfg.hosts),
+    middleware = [Middleware(HostCheck, hosts=cfg.hosts, page=limit_page),
                   Middleware(BodyLimit, limit=cfg.max_body, page=limit_page)]
     app = Starlette(routes=routes, middleware=middleware, exception_handlers={404: not_found, 405: not_found})
     app.state.closing = cfg_closing

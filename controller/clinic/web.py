@@ -96,9 +96,7 @@ def check_origin(cfg: ClinicConfig, request: Request) -> None:
         return
     if origin == "null":
         raise Forbidden(403, "this form was sent from a page without an origin; it is refused")
-    host = origin.split("://", 1)[-1].rsplit("@", 1)[-1]
-    name = host.rsplit(":", 1)[0].strip("[]") if not host.startswith("[") else host[1:].split("]")[0]
-    if name not in cfg.hosts:
+    if host_name(origin.split("://", 1)[-1].rsplit("@", 1)[-1]) not in cfg.hosts:
         raise Forbidden(403, "this form was sent from another site; it is refused")
 
 
@@ -115,6 +113,39 @@ def set_security_headers(response: Response) -> None:
     h.setdefault("Referrer-Policy", "same-origin")   # "no-referrer" makes a form's Origin "null"
     h.setdefault("X-Frame-Options", "DENY")
     h.setdefault("Cache-Control", "no-store")
+
+
+def host_name(authority: str) -> str:
+    """The name in ``host[:port]``, with an IPv6 literal's brackets removed (``[::1]:8600`` → ``::1``)."""
+    if authority.startswith("["):
+        return authority[1:].split("]", 1)[0].lower()
+    return authority.rsplit(":", 1)[0].lower()
+
+
+class HostCheck:
+    """ASGI middleware: a request whose ``Host`` is not one of the clinic's names is refused (400).
+
+    Starlette's own TrustedHostMiddleware cuts the header at its first colon, so it refuses every
+    IPv6 literal (``[::1]:8600``) and would have to be given ``[`` to accept one.
+    """
+
+    def __init__(self, app: Any, hosts: list[str], page: Callable[[int, str], Awaitable[Any]]) -> None:
+        self.app = app
+        self.hosts = {h.lower() for h in hosts}
+        self.page = page
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] in ("http", "websocket"):
+            headers = dict(scope.get("headers") or [])
+            name = host_name(headers.get(b"host", b"").decode("latin-1"))
+            if name not in self.hosts:
+                if scope["type"] == "http":
+                    response = await self.page(400, "this page was asked for by a name the clinic does not serve under")
+                    await response(scope, receive, send)
+                else:
+                    await send({"type": "websocket.close", "code": 1008})
+                return
+        await self.app(scope, receive, send)
 
 
 class BodyLimit:

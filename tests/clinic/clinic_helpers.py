@@ -81,7 +81,8 @@ def needs_web() -> None:
     pytest.importorskip("httpx", reason="httpx (Starlette's test client) is not installed: the [clinic-test] extra")
 
 
-def make_app(tmp_path: Path, loopback: bool = True, user: tuple[str, str] | None = None) -> tuple[Any, Any]:
+def make_app(tmp_path: Path, loopback: bool = True, user: tuple[str, str] | None = None,
+             hosts: list[str] | None = None) -> tuple[Any, Any]:
     """The clinic app in-process (no server, no hand started) and its config: for page tests."""
     needs_web()
     from starlette.testclient import TestClient
@@ -98,7 +99,7 @@ def make_app(tmp_path: Path, loopback: bool = True, user: tuple[str, str] | None
     if user is not None:
         users.add_user(db, user[0], user[1], admin=True)
     runs = Runs(db, tmp_path / "files", HAND)
-    cfg = ClinicConfig(db=db, runs=runs, hand=load_hand(HAND), hosts=["127.0.0.1", "localhost"], loopback=loopback)
+    cfg = ClinicConfig(db=db, runs=runs, hand=load_hand(HAND), hosts=hosts or ["127.0.0.1", "localhost"], loopback=loopback)
     client = TestClient(build_app(cfg), base_url="http://127.0.0.1:8600", follow_redirects=False)
     return client, cfg
 

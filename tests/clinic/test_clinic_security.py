@@ -44,7 +44,16 @@ def test_without_users_a_loopback_clinic_is_open_and_still_checks_csrf(tmp_path)
 def test_an_unknown_host_is_refused(tmp_path):
     client, _cfg = make_app(tmp_path)
     r = client.get("/patients", headers={"Host": "rebound.example"})
-    assert r.status_code == 400
+    assert r.status_code == 400 and "does not serve under" in r.text
+    for rebound in ("rebound.example:8600", "[::2]:8600", "127.0.0.1.rebound.example"):
+        assert client.get("/patients", headers={"Host": rebound}).status_code == 400, rebound
+    client.close()
+
+
+def test_loopback_names_with_a_port_and_the_ipv6_literal_are_served(tmp_path):
+    client, _cfg = make_app(tmp_path, hosts=["127.0.0.1", "localhost", "::1"])   # as clinic serve makes them
+    for host in ("127.0.0.1:8600", "localhost:8600", "LOCALHOST", "[::1]:8600", "[::1]"):
+        assert client.get("/patients", headers={"Host": host}).status_code == 200, host
     client.close()
 
 
