@@ -12,6 +12,7 @@ import os
 import signal
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -135,3 +136,17 @@ def break_on_call(monkeypatch: pytest.MonkeyPatch):
         return calls
 
     return arm
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    """The repository's root directory."""
+    return Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def hand():
+    """The default hand (configs/hand.yaml), loaded once."""
+    from controller.model.hand import load_hand
+
+    return load_hand(Path(__file__).resolve().parents[1] / "configs" / "hand.yaml")

@@ -7,7 +7,7 @@ within a few ulp of the true value. A test that passes here and under this plugi
 which of those kernels it got: that is the contract of issue 23 ("the README's test command passes on any
 x86-64 CPU, with or without AVX-512, and on aarch64"), checked on one machine.
 
-    PYTHONPATH=.:tools .venv/bin/python -m pytest -p ulp_noise -n 0 tests/model tests/spectra ...
+    PYTHONPATH=.:tools .venv/bin/python -m pytest -p ulp_noise -n 0 tests/model tests/motion ...
 
 Exact results every faithful kernel keeps stay exact (asin(0) = 0, exp(0) = 1, cos(0) = 1, log(1) = 0,
 1**p = 1, results 0 or ±1). ``np.interp`` moves too (compiled code a compiler may fuse into

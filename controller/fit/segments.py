@@ -156,7 +156,7 @@ ORDER: tuple[str, ...] = tuple(FAMILIES)                                  # simp
 PLACE_ORDER: tuple[str, ...] = tuple(name for name, f in FAMILIES.items() if not f.grid)
 UNSHAPED: tuple[str, ...] = tuple(name for name, f in FAMILIES.items() if not f.has_shape)   # closed form
 # The families whose w(s; q) is monotone in s for every q in their bounds (those without a multimodal
-# search over q: a periodic family turns); tests/sequences/test_seq_fit.py checks it for each.
+# search over q: a periodic family turns); tests/fit/test_fit_roundtrip.py checks it for each.
 MONOTONE: frozenset[str] = frozenset(name for name, f in FAMILIES.items() if not f.grid)
 
 

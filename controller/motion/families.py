@@ -274,7 +274,7 @@ FAMILIES: dict[str, CurveFamily] = {f.name: f for f in (
 
 
 # --------------------------------------------------------------------------------------------------
-# The shape tables of docs/spectra.md, written from FAMILIES (tests/spectra/test_spectra_families.py
+# The shape tables of docs/spectra.md, written from FAMILIES (tests/motion/test_motion_families.py
 # checks that the page holds them as written here).
 
 def _param_doc(p: Param, paper: bool) -> str:

@@ -22,7 +22,7 @@ BOTH = sorted(set(CONTROLLER) & EMULATED)
 
 def test_every_model_is_on_both_sides_or_listed() -> None:
     assert set(CONTROLLER) - EMULATED == set(NOT_EMULATED)
-    assert EMULATED <= set(CONTROLLER), "the emulator has a model the controller cannot drive"
+    assert set(CONTROLLER) >= EMULATED, "the emulator has a model the controller cannot drive"
 
 
 @pytest.mark.parametrize("name", BOTH)

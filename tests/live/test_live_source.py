@@ -6,12 +6,7 @@ of its own tick.
 """
 from __future__ import annotations
 
-import sys
-
-from live_helpers import HAND, ROOT
-
-sys.path.insert(0, str(ROOT / "tests" / "play"))
-
+from live_helpers import HAND
 from play_fakes import FakeBus
 
 from controller.live.source import LiveSource

@@ -17,7 +17,7 @@ from controller.formats import yamlio
 from controller.transmission.calibration_file import load_calibration
 from controller.transmission.mapping import TendonMapping
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 HAND = ROOT / "configs" / "hand.yaml"
 CAL = ROOT / "configs" / "hand.calibration.yaml"
 

@@ -1,5 +1,5 @@
-"""Shared fixtures of the sequence and fitting tests: the default hand, a hand whose feasible set is
-not convex (so straight transitions can leave it), and the repository's paths."""
+"""Shared fixtures of the motion tests: a hand whose feasible set is not convex (so straight
+transitions can leave it). The repository root and the default hand are tests/conftest.py's."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,19 +9,9 @@ import pytest
 import yaml
 
 from controller.formats.yamlio import load_file
-from controller.model.hand import load_hand, loads_hand
+from controller.model.hand import loads_hand
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture(scope="session")
-def root() -> Path:
-    return ROOT
-
-
-@pytest.fixture(scope="session")
-def hand():
-    return load_hand(ROOT / "configs" / "hand.yaml")
 
 
 def _plain(value: Any) -> Any:
