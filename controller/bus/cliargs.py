@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Mapping
 
 from controller.bus.tables import default_registry
 from controller.errors import UserError
@@ -47,9 +49,30 @@ def parse_bauds(text: str, protocol: str) -> list[int]:
 
 def add_bus_arguments(p: argparse.ArgumentParser, baud_help: str) -> None:
     """--port, --protocol, --baud, --series; protocol and baud default to None (the command decides)."""
-    p.add_argument("--port", required=True, metavar="PORT", help="serial port, e.g. /dev/ttyUSB0")
+    p.add_argument("--port", required=True, metavar="PORT", help="serial port, e.g. /dev/ttyUSB0, or auto (docs/bus.md)")
     p.add_argument("--protocol", choices=("dynamixel", "feetech"), default=None,
                    help="servo protocol (default dynamixel)")
     p.add_argument("--baud", metavar="N", default=None, help=baud_help)
     p.add_argument("--series", choices=("sts", "scs"), default=None,
                    help="Feetech only: STS/SMS (little-endian, default) or SCS (big-endian) servos")
+
+
+def resolve_port(port: str, protocol: str, baud: int, models: Mapping[int, str | None] | None) -> tuple[str, int]:
+    """``--port auto`` for the commands that open a bus themselves (scan, torque): the port the hand's
+    servos answer on when a hand is given (``models``), else the one USB adapter there is; said in
+    one line. Any other port as given."""
+    from controller.bus import autodetect
+
+    if port != autodetect.AUTO:
+        return port, baud
+    if models:
+        found, rate = autodetect.resolve(port, protocol, baud, models, say=_say)
+        assert found is not None
+        return found, rate
+    only = autodetect.only_adapter()
+    _say(f"port auto: {only.device}" + (f" ({only.description})" if only.description else ""))
+    return only.device, baud
+
+
+def _say(line: str) -> None:
+    print(f"handctl: {line}", file=sys.stderr)

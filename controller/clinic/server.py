@@ -17,7 +17,7 @@ import sys
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from controller.clinic import forms, importer, records, schema, users
 from controller.clinic.runs import Runs
@@ -70,16 +70,19 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def resolve_port(port: str | None) -> str | None:
-    """``auto``: the one USB serial adapter there is (/dev/serial/by-id); a port as given otherwise."""
-    if port != "auto":
-        return port
-    found = sorted(Path("/dev/serial/by-id").glob("*")) if Path("/dev/serial/by-id").is_dir() else []
-    if not found:
-        raise UserError("--port auto: no USB serial adapter found (/dev/serial/by-id is empty); give --port PATH")
-    if len(found) > 1:
-        raise UserError("--port auto: several serial adapters; give one with --port: " + ", ".join(map(str, found)))
-    return str(found[0])
+def resolve_port(port: str | None, hand: Any, out: TextIO) -> tuple[str | None, int | None]:
+    """``auto``: the port the hand's servos answer on (controller/bus/autodetect.py), found once at
+    start and said, and the rate they answered at; a port as given otherwise (and no rate)."""
+    from controller.bus import autodetect
+
+    if port != autodetect.AUTO:
+        return port, None
+    config = hand.config
+    models = config.wiring.models
+    found, rate = autodetect.resolve(port, config.bus.protocol, config.bus.baud,
+                                     {sid: models.get(sid) for sid in config.wiring.ids},
+                                     say=lambda line: print(f"handctl clinic: {line}", file=out))
+    return found, rate
 
 
 def default_scripts() -> Path | None:
@@ -135,7 +138,7 @@ def serve(opts: ServeOptions, out: TextIO | None = None) -> int:
     if bool(opts.tls_cert) != bool(opts.tls_key):
         raise UserError("give both --tls-cert and --tls-key")
     hand = load_hand_arg(opts.hand)
-    port = resolve_port(opts.port)
+    port, rate = resolve_port(opts.port, hand, out)
     files = Path(opts.files) if opts.files else Path(f"{db.target.where}.files" if db.target.dialect.value == "sqlite"
                                                     else "clinic-files")
     (files / "logs").mkdir(parents=True, exist_ok=True)
@@ -146,7 +149,7 @@ def serve(opts: ServeOptions, out: TextIO | None = None) -> int:
     done, problems = importer.import_folder(db, files / "logs")
     for line in problems:
         print(f"handctl clinic: note: not imported: {line}", file=out)
-    runs = Runs(db, files, hand.source, port, opts.protocol, opts.baud, opts.calibration, opts.sim_faults)
+    runs = Runs(db, files, hand.source, port, opts.protocol, opts.baud or rate, opts.calibration, opts.sim_faults)
     hosts = sorted({"127.0.0.1", "localhost", "::1", host, *opts.names} - {"0.0.0.0", "::"})
     if host in ("0.0.0.0", "::"):
         hosts = sorted(set(hosts) | set(opts.names))

@@ -42,8 +42,8 @@ def register(subparsers: Any) -> None:
     s.add_argument("--listen", default="127.0.0.1:8600", metavar="HOST:PORT",
                    help="address to serve on (default 127.0.0.1:8600; any other needs users and TLS or --behind-proxy)")
     s.add_argument("--hand", help="hand config (default: configs/hand.yaml)")
-    s.add_argument("--port", metavar="P|auto", help="serial port of the hand's bus, or auto (the one USB adapter); "
-                                                    "default: the built-in emulator")
+    s.add_argument("--port", metavar="P|auto", help="serial port of the hand's bus, or auto (the port the hand's "
+                                                    "servos answer on); default: the built-in emulator")
     s.add_argument("--protocol", choices=("dynamixel", "feetech"), help="servo protocol (default: the hand's bus)")
     s.add_argument("--baud", type=int, help="baud rate (default: the hand's bus)")
     s.add_argument("--calibration", help="calibration file (default: the one the hand config names)")

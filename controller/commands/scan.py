@@ -11,7 +11,7 @@ import sys
 from dataclasses import dataclass
 
 from controller.bus import BusError
-from controller.bus.cliargs import add_bus_arguments, parse_bauds
+from controller.bus.cliargs import add_bus_arguments, parse_bauds, resolve_port
 from controller.bus.ids import parse_ids
 from controller.bus.tables import Reg
 from controller.errors import BusFault
@@ -71,6 +71,7 @@ def scan(args: argparse.Namespace) -> list[Found]:
     args.baud = args.baud or "1000000"
     bauds = parse_bauds(args.baud, args.protocol)
     ids = parse_ids(args.ids, protocol=args.protocol) if args.ids else None
+    args.port, _ = resolve_port(args.port, args.protocol, bauds[0], None)
     progress = sys.stderr.isatty() and len(bauds) > 1
     found: list[Found] = []
     for baud in bauds:

@@ -12,7 +12,7 @@ import argparse
 import sys
 
 from controller.bus import BusError
-from controller.bus.cliargs import add_bus_arguments, parse_bauds
+from controller.bus.cliargs import add_bus_arguments, parse_bauds, resolve_port
 from controller.bus.ids import parse_ids
 from controller.bus.serialbus import SdkBus, format_ids
 from controller.errors import BusFault, UserError
@@ -42,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
     if len(bauds) != 1:
         raise UserError("--baud: torque needs one baud rate (use handctl scan --baud all to find it)")
     ids = parse_ids(args.ids, protocol=protocol) if args.ids else hand_ids
+    models = {i: m for i, m in config.wiring.models.items() if i in ids} if config is not None else None
+    args.port, bauds[0] = resolve_port(args.port, protocol, bauds[0], models)
 
     bus: SdkBus
     if protocol == "dynamixel":

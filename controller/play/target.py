@@ -1,7 +1,8 @@
 """Where `play` and `calibrate` send their bytes: a real port, the built-in emulator, or nowhere.
 
 ``target_bus`` is a context manager that yields an open ``Bus`` and a one-line description:
-- ``--port P``: the vendor-SDK driver on that port (``controller.bus.open_bus``);
+- ``--port P``: the vendor-SDK driver on that port (``controller.bus.open_bus``); ``--port auto``: the
+  one port the hand's servos answer on (``controller.bus.autodetect``, said in one line);
 - no port: ``firmware_sim`` started in its own process with the hand config, then the same driver
   on its pty — identical code paths below the bus;
 - ``--dry-run``: a ``DryRunBus`` that prints every goal it would send and reports ideal servos.
@@ -99,12 +100,28 @@ def target_bus(hand: HandModel, mapping: TendonMapping, port: str | None, protoc
         else:
             if sim_faults:
                 raise UserError("--sim-faults is for the built-in emulator; it cannot be used with --port")
+            port, baud = _resolve_port(port, hand, mapping, protocol, baud)
             what = f"port {port}"
         settings = hand.config.bus
         bus = _open(protocol, port, baud, mapping, hand, settings.write_eeprom)
         stack.callback(bus.close)
         _check_modes(bus, mapping, settings.write_eeprom)
         yield bus, f"{what} ({bus.protocol})"
+
+
+def _resolve_port(port: str, hand: HandModel, mapping: TendonMapping, protocol: str | None,
+                  baud: int | None) -> tuple[str, int | None]:
+    """``auto``: the port the mapping's servos answer on, and the rate they answered at (said)."""
+    from controller.bus import autodetect
+
+    if port != autodetect.AUTO:
+        return port, baud
+    settings, models = hand.config.bus, hand.config.wiring.models
+    found, rate = autodetect.resolve(port, protocol or settings.protocol, baud or settings.baud,
+                                     {sid: models.get(sid) for sid in mapping.ids},
+                                     say=lambda line: print(f"handctl: {line}", file=sys.stderr))
+    assert found is not None
+    return found, rate
 
 
 def _open(protocol: str | None, port: str, baud: int | None, mapping: TendonMapping, hand: HandModel,
