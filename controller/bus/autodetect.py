@@ -176,7 +176,8 @@ def _ping_at(device: str, wanted: Wanted, baud: int, full: bool) -> tuple[int, l
         from controller.bus.feetech import FeetechBus
 
         bus = FeetechBus(device, baud, (), models=models, configure=False, warn=_quiet)
-    found, wrong = 0, []
+    found = 0
+    wrong: list[str] = []
     bus.open()
     try:
         for n, sid in enumerate(wanted.ids):
