@@ -31,6 +31,7 @@ COMMANDS: tuple[str, ...] = (
     "scan",
     "torque",
     "calibrate",
+    "tension",
     "serve",
     "pose",
     "importer",
@@ -42,7 +43,7 @@ COMMANDS: tuple[str, ...] = (
 
 
 # The commands that take SIGINT, SIGTERM, SIGHUP and SIGQUIT themselves (a ramp to rest first).
-HANDLES_STOP_SIGNALS = frozenset({"play", "pose", "session", "calibrate", "teleop", "serve"})
+HANDLES_STOP_SIGNALS = frozenset({"play", "pose", "session", "calibrate", "teleop", "serve", "tension"})
 STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT})
 
 
