@@ -5,7 +5,9 @@ joints, then its constraints), and is played by the same realtime loop as ``play
 slew limit, calibrated clamp, safety policy), as a constant source: it holds until Ctrl-C or
 ``--hold`` seconds, then ends as ``play`` does (the hand's ``safety.on_finish``). Unnamed joints
 stay at the open hand. ``--goals-json FILE|-`` writes ``{"joints": {channel: degrees after
-constraints}, "goals": {"<servo id>": ticks}}``; with ``--dry-run`` nothing touches a bus.
+constraints}, "goals": {"<servo id>": ticks}}`` (and ``"formed"``: the joints of a coupled servo the
+posture puts off its line, as that servo forms them, each said in a note); with ``--dry-run`` nothing
+touches a bus.
 
 ``--units lerobot``: the posture is LeRobot motor values (``index_radial_flexor=50``, the names the
 hand config gives its servos with ``lerobot:``), turned into the very ticks LeRobot's bus would write
@@ -178,9 +180,13 @@ def run(args: argparse.Namespace) -> int:
         for c, (want, got) in moved.items():
             print(f"handctl: note: {c} {want:g}° is held at {got:.4g}° by the hand's limits or couplings",
                   file=sys.stderr)
+    formed = _coupled_notes(setup, joints) if args.units != "lerobot" else None
     if args.goals_json:
-        doc = {"joints": {c: (joints[i] if math.isfinite(joints[i]) else None) for i, c in enumerate(hand.channels)},
-               "goals": {str(sid): g for sid, g in zip(setup.mapping.ids, goals, strict=False)}}
+        doc: dict[str, Any] = {
+            "joints": {c: (joints[i] if math.isfinite(joints[i]) else None) for i, c in enumerate(hand.channels)},
+            "goals": {str(sid): g for sid, g in zip(setup.mapping.ids, goals, strict=False)}}
+        if formed is not None:
+            doc["formed"] = formed
         text = json.dumps(doc, indent=1) + "\n"
         if args.goals_json == "-":
             sys.stdout.write(text)
@@ -194,6 +200,18 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run and args.hold is None:
         return 0
     return _move(args, setup, joints, active)
+
+
+def _coupled_notes(setup: Any, joints: Sequence[float]) -> dict[str, float] | None:
+    """One note per coupled servo the posture puts off its line (``controller.transmission.coupled``),
+    with the posture it forms instead; those joints as formed (None: every coupled servo forms it)."""
+    from controller.transmission.coupled import coupled_servos, unformable
+
+    channels = setup.hand.channels
+    off = unformable(coupled_servos(setup.specs), {c: joints[i] for i, c in enumerate(channels)})
+    for item in off:
+        print(f"handctl: note: {item.line()}", file=sys.stderr)
+    return {j: x for item in off for j, x in item.formed.items()} or None
 
 
 def _move(args: argparse.Namespace, setup: Any, joints: list[float], active: tuple[str, ...]) -> int:

@@ -32,6 +32,7 @@ from controller.live.signals import GUARD, stop_signals_blocked
 from controller.live.source import LiveSource
 from controller.live.state import HandState
 from controller.play.loop import Feedback, LoopConfig, LoopResult, RealtimeLoop
+from controller.transmission.coupled import coupled_servos, warn_unformable
 
 STARTUP_WAIT_S = 5.0     # open() waits this long at most for the loop's first read
 _DONE = object()
@@ -43,6 +44,7 @@ class LocalHand(Hand):
     def __init__(self, setup: Any, stack: contextlib.ExitStack, bus: Bus, what: str, config: LoopConfig,
                  recorder: Any = None) -> None:
         self.setup = setup
+        self._coupled = coupled_servos(setup.specs)
         self.model = setup.hand
         self.channels = checks.channels_of(self.model)
         self.what = what
@@ -214,7 +216,12 @@ class LocalHand(Hand):
         values = checks.joint_command(joints, self.channels)
         d = checks.duration(duration)
         self._check()
-        return self.source.set_pose(self.source.merged(values), d)
+        desired = self.source.merged(values)
+        if self._coupled:        # a posture a coupled servo cannot form: warned, with what it forms
+            theta = self.source.constrain(desired)
+            warn_unformable(self._coupled, dict(zip(self.channels, theta, strict=True)),
+                            {self.channels[i] for i in values})
+        return self.source.set_pose(desired, d)
 
     def set_u(self, u: Mapping[str, float]) -> int:
         values = checks.u_command(u, self.channels)
@@ -286,6 +293,7 @@ class LocalHand(Hand):
             "max_speed_dps": {ch: float(v) for ch, v in zip(self.channels, self.model.max_speed_dps, strict=True)},
             "servos": [{"id": sid, "min_ticks": lo, "max_ticks": hi}
                        for sid, lo, hi in zip(mapping.ids, mapping.min_ticks, mapping.max_ticks, strict=True)],
+            "coupled": [c.as_info() for c in self._coupled],
             "rate_hz": self.config.rate_hz, "version": __version__, "hand": str(self.model.source),
             "bus": self.what,
         }

@@ -33,6 +33,7 @@ from controller.live.hand import Hand, Motionish, StateCallback
 from controller.live.net import open_session, zenoh_module
 from controller.live.security import Security, check
 from controller.live.state import HandState
+from controller.transmission import coupled
 
 PLAY_ACK_S = 5.0      # play(wait=True): the server must start (or refuse) the gesture within this
 STATE_RING = 8        # states kept for the reader thread (older ones dropped if callbacks are slow)
@@ -52,6 +53,7 @@ class RemoteHand(Hand):
         self.keys = wire.Keys(name)
         self._info = info
         self.channels = tuple(info["channels"])
+        self._coupled = coupled.from_info(info.get("coupled"))
         self._token = secrets.token_urlsafe(24)
         self.client = f"{os.uname().nodename}-{os.getpid()}-{next(_labels)}"     # a label others see
         self.client_id = wire.client_id(self._token)                              # the public fingerprint
@@ -183,7 +185,11 @@ class RemoteHand(Hand):
     def set_pose(self, joints: Mapping[str, float], duration: float | None = None) -> int:
         values = checks.joint_command(joints, self.channels)
         d = checks.duration(duration)
-        self._check()
+        state = self._check()
+        if self._coupled:        # as the served hand would form it, on what it last commanded
+            theta = dict(state.commanded) if state is not None else {}
+            theta.update({self.channels[i]: x for i, x in values.items()})
+            coupled.warn_unformable(self._coupled, theta, {self.channels[i] for i in values})
         message: dict[str, Any] = {"joints": {self.channels[i]: x for i, x in values.items()}}
         if d is not None:
             message["duration"] = d
