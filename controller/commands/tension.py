@@ -15,6 +15,7 @@ import select
 import sys
 import time
 from collections.abc import Callable, Sequence
+from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any, TextIO
 
 from controller.errors import BusFault
@@ -94,6 +95,14 @@ def _tension(args: argparse.Namespace, setup: Any, specs: Sequence[Any], endings
             except PortVanished as gone:
                 raise BusFault(f"tension stopped: {gone}; the servos keep their last state (torqued, current-based "
                                f"position mode): reconnect, then `handctl torque off`", gone.servo_id) from None
+            except BusError as fault:
+                if _finish_quietly(t, setup):
+                    raise BusFault(f"tension stopped: {fault}; servo {names} limp, back in position mode") from None
+                lost = BusFault(f"tension stopped: {fault}")
+                # the CLI's line for a fault whose torque off is not confirmed (controller/cli.py fault_line)
+                lost.result = SimpleNamespace(exit_action=f"torque_off failed: servo {names} not all put back; "
+                                                          f"`handctl torque off` once the bus answers")
+                raise lost from None
             except BaseException:
                 _finish_quietly(t, setup)
                 raise
@@ -101,8 +110,7 @@ def _tension(args: argparse.Namespace, setup: Any, specs: Sequence[Any], endings
                 fixes = t.finish(setup.bus.write_eeprom)
             except BusError as fault:
                 t.finish_each()
-                raise BusFault(f"tension ended, but the servos could not all be put back: {fault}",
-                               getattr(fault, "servo_id", None)) from None
+                raise BusFault(f"tension ended, but the servos could not all be put back: {fault}") from None
         for fix in fixes:
             print(f"handctl: note: {fix}", file=err)
         back = "limp, back in position mode at their full force limit"
@@ -119,13 +127,16 @@ def _signal_name(endings: SignalEndings) -> str:
     return endings.first.value if endings.first is not None else "signal"
 
 
-def _finish_quietly(t: Any, setup: Any) -> None:
-    """On an error in flight: put the servos back as far as the bus lets (that error is the one said)."""
+def _finish_quietly(t: Any, setup: Any) -> bool:
+    """On an error in flight: put the servos back as far as the bus lets (that error is the one said);
+    whether all of it worked."""
     try:
         t.finish(setup.bus.write_eeprom)
+        return True
     except Exception:
         with contextlib.suppress(Exception):
             t.finish_each()
+        return False
 
 
 def _stdin_fd() -> int | None:

@@ -165,3 +165,23 @@ def test_a_servo_too_hot_ends_limp_with_exit_3() -> None:
     assert proc.returncode == 3, err
     assert "servo 3 at 95 °C (over safety.max_temperature_c 70 °C)" in err, err
     assert all(torque == 0 and mode == POSITION for torque, mode, _, _ in back.values()), back
+
+
+def test_a_servo_lost_mid_hold_is_a_bus_fault_and_the_others_end_limp() -> None:
+    with Emulator(hand=str(ORCA)) as emu:
+        proc = _tension(emu.port)
+        try:
+            _wait_held(proc, emu)
+            emu.inject("vanish:id=3")
+            _, err = proc.communicate(timeout=WAIT_S)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        emu.clear_faults()
+        back = registers(emu, [2, 4])
+    assert proc.returncode == 3, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("handctl: ") and "tension stopped: " in last and "servo 3" in last and "Traceback" not in err
+    assert "torque off NOT confirmed (servo 2-4 not all put back" in last, last
+    assert all(torque == 0 and mode == POSITION for torque, mode, _, _ in back.values()), back
