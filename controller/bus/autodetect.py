@@ -217,9 +217,9 @@ def detect(wanted: Wanted, candidates: Callable[[], Sequence[Candidate]] = defau
     if len(hits) == 1:
         hit = hits[0]
         assert hit.baud is not None
-        what = f" ({hit.candidate.description}," if hit.candidate.description else " ("
+        what = f"{hit.candidate.description}, " if hit.candidate.description else ""
         other = "" if hit.baud == wanted.baud else f"; the hand config says {wanted.baud:,}"
-        return Detected(hit.candidate.device, hit.baud, f"port auto: {hit.candidate.device}{what} {total} of {total} "
+        return Detected(hit.candidate.device, hit.baud, f"port auto: {hit.candidate.device} ({what}{total} of {total} "
                                                         f"servos at {hit.baud:,} baud{other})")
     said = "; ".join(p.summary(total) for p in probes)
     if hits:

@@ -107,3 +107,17 @@ def test_scan_with_port_auto_takes_the_one_adapter(buses: dict[str, str], monkey
     monkeypatch.setenv(autodetect.PORTS_ENV, os.pathsep.join([buses["orca"], buses["other"]]))
     assert main(["scan", "--port", "auto", "--ids", "1-3"]) == 1
     assert "2 serial adapters" in capsys.readouterr().err
+
+
+def test_a_hand_at_another_rate_is_found_there_and_played_at_it(monkeypatch, capsys) -> None:
+    """The emulator answers only at its own rate (strict baud): 57,600 where the config says 1 Mbps."""
+    with Emulator(hand=str(ORCA), baud=57_600) as slow:
+        found = autodetect.detect(wanted(), lambda: [Candidate(slow.port)])
+        assert (found.port, found.baud) == (slow.port, 57_600)
+        assert found.line == (f"port auto: {slow.port} (17 of 17 servos at 57,600 baud; the hand config says "
+                              f"1,000,000)")
+        monkeypatch.setenv(autodetect.PORTS_ENV, slow.port)
+        code = main(["pose", "index.mcp=20", "--hand", str(ORCA), "--port", "auto", "--hold", "0.2"])
+        err = capsys.readouterr().err
+    assert code == 0, err
+    assert "17 of 17 servos at 57,600 baud" in err
