@@ -12,8 +12,13 @@ expects and put back any that still differs.
 Before anything moves: only servos with current-based position mode (a model without it — SCS0009,
 STS3215, the XC430 of ORCA's wrist — cannot hold at a limited current) and a current within
 ``current_bound`` (the model's stall current times the servo's ``safety.load_threshold``, and the
-servo's own Current Limit once the bus is open). Unlike orca-core's routine it pulls nothing by
-itself: the hold is where the servo is, so nothing turns until a hand turns it.
+servo's own Current Limit once the bus is open).
+
+``pull`` (``--pull DEG``, opt-in: orca-core pulls 15° by default) then turns every chosen servo that
+many degrees in its reel-in sense (a tendon servo's ``direction``; a 1:1 servo positive, as orca-core
+turns its finger motors) at PULL_SPEED_DPS under the same current, the goals clamped to the
+calibrated range, waits until they stop moving (a taut tendon stalls short of the goal) and holds
+them where they stopped, so no servo is left pushing toward a goal it cannot reach.
 """
 from __future__ import annotations
 
@@ -35,6 +40,12 @@ DEFAULT_CURRENT_MA = 100.0     # orca-core 0.12.0's guided tensioning holds at H
 MIN_CURRENT_MA = 5.0           # below this an X-series servo does not hold its own horn
 CLAMP_MARGIN = 0.03            # a present position this far outside its range (of the span) is refused
 READ_FIELDS = frozenset({StateField.POSITION, StateField.CURRENT, StateField.TEMPERATURE})
+MAX_PULL_DEG = 45.0            # at most this far per pull (orca-core pulls 15°, then 15° more per ask)
+PULL_SPEED_DPS = 10.0          # orca-core's PULL_SPEED_DEG_S
+PULL_STEP_S = 0.05             # orca-core's PULL_STEP_S
+SETTLE_TICKS = 6               # still: no servo moved more than this (orca-core: 0.01 rad, 6.5 ticks) ...
+SETTLE_HOLD_S = 0.5            # ... for this long (orca-core's SETTLE_HOLD_S)
+SETTLE_TIMEOUT_S = 5.0         # then held where they are anyway (orca-core's SETTLE_TIMEOUT_S)
 
 
 class Ending(enum.Enum):
@@ -158,6 +169,10 @@ def hold_goals(mapping: TendonMapping, present: dict[int, int]) -> dict[int, int
     return goals
 
 
+def _clamp(ticks: int, limits: tuple[int, int]) -> int:
+    return min(max(ticks, limits[0]), limits[1])
+
+
 class Tensioner:
     """One hold on an open bus (module docstring): ``start``, ``rows`` while it lasts, ``finish``."""
 
@@ -211,6 +226,55 @@ class Tensioner:
             self.bus.write_goals(goals)
         self.goals = goals
         return goals
+
+    def pull(self, degrees: float, sleep: Callable[[float], None], ended: Callable[[], object | None],
+             clock: Callable[[], float]) -> dict[int, int]:
+        """Turn every servo ``degrees`` in its reel-in sense, then hold where they settle (module
+        docstring); stops early (holding where they are) when ``ended()`` says so."""
+        from controller.config.servos import Transmission
+
+        if not 0.0 < degrees <= MAX_PULL_DEG:
+            raise UserError(f"--pull must be within 0..{MAX_PULL_DEG:g} degrees, got {degrees:g}")
+        limits = self.mapping.limits()
+        start = dict(self.goals)
+        reach = {}
+        for s in self.specs:
+            sign = s.direction if s.transmission is Transmission.TENDON else 1
+            reach[s.id] = sign * degrees * s.ticks_per_rev / 360.0
+        steps = max(1, math.ceil(degrees / (PULL_SPEED_DPS * PULL_STEP_S)))
+        for k in range(1, steps + 1):
+            goals = {sid: _clamp(round(start[sid] + reach[sid] * k / steps), limits[sid]) for sid in self.ids}
+            self.bus.write_goals(goals)
+            self.goals = goals
+            if ended() is not None:
+                break
+            sleep(PULL_STEP_S)
+        return self.settle(sleep, ended, clock)
+
+    def settle(self, sleep: Callable[[float], None], ended: Callable[[], object | None],
+               clock: Callable[[], float]) -> dict[int, int]:
+        """Wait until no servo moves (or SETTLE_TIMEOUT_S), then hold each where it is (clamped)."""
+        deadline = clock() + SETTLE_TIMEOUT_S
+        still_since = None
+        before = self._positions()
+        while clock() < deadline and ended() is None:
+            sleep(PULL_STEP_S)
+            now = self._positions()
+            if max(abs(now[sid] - before[sid]) for sid in self.ids) <= SETTLE_TICKS:
+                still_since = clock() if still_since is None else still_since
+                if clock() - still_since >= SETTLE_HOLD_S:
+                    break
+            else:
+                still_since = None
+            before = now
+        limits = self.mapping.limits()
+        goals = {sid: _clamp(pos, limits[sid]) for sid, pos in self._positions().items()}
+        self.bus.write_goals(goals)
+        self.goals = goals
+        return goals
+
+    def _positions(self) -> dict[int, int]:
+        return {sid: st.position for sid, st in self._read([StateField.POSITION]).items()}
 
     # -- while it holds ------------------------------------------------------------------------------
     def rows(self) -> list[Row]:

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any, TextIO
 
-from controller.errors import BusFault
+from controller.errors import BusFault, UserError
 from controller.formats.bounds import HOLD_S
 
 if TYPE_CHECKING:
@@ -51,6 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"holding current, mA (default {DEFAULT_CURRENT_MA:g}, orca-core's; at least "
                         f"{MIN_CURRENT_MA:g}, at most each servo's stall current x its safety.load_threshold "
                         f"and its Current Limit)")
+    p.add_argument("--pull", type=float, metavar="DEG", help="first turn each servo DEG degrees in its reel-in sense "
+                                                              "at the holding current (at most 45; orca-core pulls 15), "
+                                                              "then hold where it stops (default: hold where it is)")
     p.add_argument("--hold", type=float, metavar="S", help="end after S seconds (default: at Enter or Ctrl-C)")
     p.set_defaults(func=run)
 
@@ -62,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
     from controller.play.ending import run_command
 
     bounded(args.hold, HOLD_S, "--hold", " s (a day)")
+    if args.pull is not None and not 0.0 < args.pull <= tension.MAX_PULL_DEG:
+        raise UserError(f"--pull must be within 0..{tension.MAX_PULL_DEG:g} degrees (leave it out to hold where "
+                        f"the servos are), got {args.pull:g}")
     setup = load_play_setup(args.hand, args.calibration)
     specs = tension.select_servos(setup.specs, args.fingers)
     models = {s.id: m for s in specs if (m := tension.model_of(s)) is not None}
@@ -89,8 +95,13 @@ def _tension(args: argparse.Namespace, setup: Any, specs: Sequence[Any], endings
                 hold = f"for {args.hold:g} s" if args.hold is not None else f"until {how}"
                 print(f"handctl: tension: servo {names} hold at {args.current:g} mA on {what}, {hold}; wind or "
                       f"tighten the tendons now", file=err, flush=True)
+                ender = _ender(args.hold, ended)
+                if args.pull:
+                    print(f"handctl: tension: pulling {args.pull:g}° at {tension.PULL_SPEED_DPS:g}°/s, then holding "
+                          f"where each servo stops", file=err, flush=True)
+                    t.pull(args.pull, time.sleep, ender, time.monotonic)
                 lines = LiveLines(err)
-                why, line = tension.hold(t, lines.show, _ender(args.hold, ended), time.sleep)
+                why, line = tension.hold(t, lines.show, ender, time.sleep)
                 lines.done()
             except PortVanished as gone:
                 raise BusFault(f"tension stopped: {gone}; the servos keep their last state (torqued, current-based "
@@ -156,7 +167,16 @@ def _ender(hold_s: float | None, ended: list[Any]) -> Callable[[], Any]:
     fd = _stdin_fd()
     watching = [fd is not None]
 
+    said: list[Ending] = []
+
     def ended_now() -> Ending | None:
+        if not said:
+            why = first_reason()
+            if why is not None:
+                said.append(why)
+        return said[0] if said else None
+
+    def first_reason() -> Ending | None:
         if ended:
             return ended[0]
         if watching[0] and fd is not None:

@@ -185,3 +185,28 @@ def test_a_servo_lost_mid_hold_is_a_bus_fault_and_the_others_end_limp() -> None:
     assert last.startswith("handctl: ") and "tension stopped: " in last and "servo 3" in last and "Traceback" not in err
     assert "torque off NOT confirmed (servo 2-4 not all put back" in last, last
     assert all(torque == 0 and mode == POSITION for torque, mode, _, _ in back.values()), back
+
+
+def test_pull_turns_the_servos_in_their_reel_in_sense_and_holds_where_they_stop() -> None:
+    setup = load_play_setup(ORCA)
+    specs = tension.select_servos(setup.specs, "index")
+    ids = [s.id for s in specs]
+    with Emulator(hand=str(ORCA)) as emu, target_bus(setup.hand, setup.mapping, emu.port, None, None) as (bus, _):
+        t = tension.Tensioner(bus, setup.mapping, specs, 100.0, setup.safety)
+        before = t.start()
+        goals = t.pull(15.0, time.sleep, lambda: None, time.monotonic)
+        after = {sid: st.position for sid, st in bus.read_states(ids).items()}
+        limits = setup.mapping.limits()
+        t.finish()
+    assert all(limits[sid][0] <= goals[sid] <= limits[sid][1] for sid in ids)
+    assert all(after[sid] >= before[sid] - 2 for sid in ids)               # positive: orca-core's sense
+    assert any(after[sid] - before[sid] > 10 for sid in ids), (before, after)
+    assert all(after[sid] - before[sid] <= 15 / 360 * 4096 + 2 for sid in ids)
+    assert all(abs(goals[sid] - after[sid]) <= 2 * tension.SETTLE_TICKS for sid in ids)   # held where it stopped
+
+
+@pytest.mark.parametrize("pull", ["0", "50", "nan"])
+def test_pull_out_of_bounds_is_one_line(capsys, pull: str) -> None:
+    assert main(["tension", "--hand", str(ORCA), "--pull", pull, "--hold", "1"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--pull must be within 0..45 degrees" in err[0], err
