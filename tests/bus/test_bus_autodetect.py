@@ -121,3 +121,16 @@ def test_a_hand_at_another_rate_is_found_there_and_played_at_it(monkeypatch, cap
         err = capsys.readouterr().err
     assert code == 0, err
     assert "17 of 17 servos at 57,600 baud" in err
+
+
+def test_the_clinic_finds_its_hands_port_once_at_start(buses: dict[str, str], monkeypatch) -> None:
+    import io
+
+    from controller.clinic.server import resolve_port
+    from controller.model.hand import load_hand
+
+    monkeypatch.setenv(autodetect.PORTS_ENV, os.pathsep.join([buses["other"], buses["orca"]]))
+    out = io.StringIO()
+    assert resolve_port("auto", load_hand(ORCA), out) == (buses["orca"], 1_000_000)
+    assert out.getvalue().startswith(f"handctl clinic: port auto: {buses['orca']} (")
+    assert resolve_port("/dev/ttyUSB7", load_hand(ORCA), out) == ("/dev/ttyUSB7", None)
