@@ -210,3 +210,20 @@ def test_pull_out_of_bounds_is_one_line(capsys, pull: str) -> None:
     assert main(["tension", "--hand", str(ORCA), "--pull", pull, "--hold", "1"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--pull must be within 0..45 degrees" in err[0], err
+
+
+def test_the_current_bounds_the_force_a_low_one_gives_way() -> None:
+    """On the emulated ORCA hand the joints spring back toward the open hand: 400 mA pulls the full
+    15° (171 ticks), 10 mA cannot even hold against them (the goal current limits the torque)."""
+    setup = load_play_setup(ORCA)
+    specs = tension.select_servos(setup.specs, "index")
+    moved = {}
+    for current in (10.0, 400.0):
+        with Emulator(hand=str(ORCA)) as emu, target_bus(setup.hand, setup.mapping, emu.port, None, None) as (bus, _):
+            t = tension.Tensioner(bus, setup.mapping, specs, current, setup.safety)
+            before = t.start()
+            after = t.pull(15.0, time.sleep, lambda: None, time.monotonic)
+            t.finish()
+        moved[current] = [after[s.id] - before[s.id] for s in specs]
+    assert all(m >= 160 for m in moved[400.0]), moved
+    assert all(m < 100 for m in moved[10.0]), moved
