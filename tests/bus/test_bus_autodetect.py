@@ -134,3 +134,15 @@ def test_the_clinic_finds_its_hands_port_once_at_start(buses: dict[str, str], mo
     assert resolve_port("auto", load_hand(ORCA), out) == (buses["orca"], 1_000_000)
     assert out.getvalue().startswith(f"handctl clinic: port auto: {buses['orca']} (")
     assert resolve_port("/dev/ttyUSB7", load_hand(ORCA), out) == ("/dev/ttyUSB7", None)
+
+
+def test_a_port_another_program_holds_is_skipped_and_named(buses: dict[str, str]) -> None:
+    from controller.bus.portlock import acquire
+
+    lock = acquire(buses["orca"])
+    try:
+        with pytest.raises(UserError) as err:
+            autodetect.detect(wanted(), lambda: [Candidate(buses["orca"])])
+    finally:
+        lock.release()
+    assert f"{buses['orca']}: port busy: {buses['orca']} used by PID {os.getpid()}" in str(err.value)
