@@ -1,5 +1,5 @@
-"""``handctl export mjcf [--hand HAND] [--side left|right] [--object SPEC]... --out FILE.xml`` and
-``handctl export lerobot --hand HAND [--calibration C] --out CAL.json``.
+"""``handctl export mjcf [--hand HAND] [--side left|right] [--object SPEC]... --out FILE.xml [--force]`` and
+``handctl export lerobot --hand HAND [--calibration C] --out CAL.json [--force]``.
 
 ``lerobot``: the hand's calibration as LeRobot's file (``controller.transmission.lerobot_calibration``):
 every servo by its LeRobot name, its limits as the range, drive_mode and homing_offset as an imported
@@ -8,8 +8,8 @@ file gave them (else from the config's direction, offset 0), written as LeRobot 
 ``mjcf``:
 Writes the hand as a MuJoCo model (MJCF): bodies from the finger geometry, hinge joints with the
 config's ranges, one fixed tendon per servo with the config's moment arms, one actuator per servo
-with its calibrated excursion range and stall force, the plant's joint springs, collision geoms
-(docs/physics.md). Needs no MuJoCo to write; with the [sim] extra installed the file is loaded
+with its calibrated excursion range and stall force, the plant's joint springs, each joint damped
+to its configured max speed, collision geoms (docs/physics.md; ``controller.physics.mjcf``). Needs no MuJoCo to write; with the [sim] extra installed the file is loaded
 once to prove it compiles without warnings.
 """
 from __future__ import annotations
