@@ -165,9 +165,12 @@ STAMP = re.compile(r"t =\s+(-?[\d.]+) s")
 
 
 def _panel_fits(browser: DevTools) -> bool:
-    """The spectrum panel's text is no wider than its panel (no horizontal scrolling)."""
+    """The spectrum panel's text is no wider than its panel (no horizontal scrolling) and starts at the
+    panel's top (nothing empty above it: it was ~250 px)."""
     js = ("(() => { const pre = document.querySelector('pre'); if (!pre) return false;"
-          " return pre.scrollWidth <= pre.parentElement.clientWidth; })()")
+          " const area = pre.closest('.mantine-ScrollArea-viewport') || pre.parentElement;"
+          " return pre.scrollWidth <= pre.parentElement.clientWidth"
+          " && pre.getBoundingClientRect().top - area.getBoundingClientRect().top < 40; })()")
     return bool(browser.call("Runtime.evaluate", expression=js, returnByValue=True)["result"].get("value"))
 
 
