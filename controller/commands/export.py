@@ -9,8 +9,9 @@ file gave them (else from the config's direction, offset 0), written as LeRobot 
 Writes the hand as a MuJoCo model (MJCF): bodies from the finger geometry, hinge joints with the
 config's ranges, one fixed tendon per servo with the config's moment arms, one actuator per servo
 with its calibrated excursion range and stall force, the plant's joint springs, each joint damped
-to its configured max speed, collision geoms (docs/physics.md; ``controller.physics.mjcf``). Needs no MuJoCo to write; with the [sim] extra installed the file is loaded
-once to prove it compiles without warnings.
+to its configured max speed, collision geoms (docs/physics.md; ``controller.physics.mjcf``). Needs
+no MuJoCo to write; with the [sim] extra installed the file is loaded once to prove it compiles
+without warnings.
 """
 from __future__ import annotations
 

@@ -26,8 +26,9 @@ if TYPE_CHECKING:     # the scene needs numpy and MuJoCo: imported only when a v
 PANEL_PRE = ('<pre style="font-family: ui-monospace, monospace; font-size: 11px; line-height: 1.35; margin: 0; '
              'padding: 2px 10px 10px; '
              'white-space: pre">')
-BAR = 8                        # the u bar's width in characters (panel lines of 34, 47 with the hand's)
-PANEL_CHARS = 52               # what the "large" panel holds at 11 px (6.6 px a character, 384 px less padding)
+BAR = 8                        # the u bar's width in characters (panel lines of 34, 38 with the hand's)
+PANEL_CHARS = 44               # what even a "medium" panel holds at 11 px (6.6 px a character, 320 px less
+                               # padding): the page may draw it so before the theme's "large" arrives
 HAND_RGB = (80, 130, 205)      # the hand's colour on the page (objects keep the model's)
 
 
@@ -57,9 +58,10 @@ def panel_text(channels: Sequence[str], frame: Frame) -> str:
         u = frame.u[i] if frame.u is not None else None
         bar = "" if u is None else "#" * round(max(0.0, min(1.0, u)) * BAR)
         ustr = "      " if u is None else f"u {u:4.2f}"
-        line = f"{ch:10s} {ustr} {bar:<{BAR}s} {_deg(frame.theta_deg[i]):6.1f}°"
-        if frame.measured_deg is not None:
-            line += f" hand {_deg(frame.measured_deg[i]):6.1f}°"
+        if frame.measured_deg is None:
+            line = f"{ch:10s} {ustr} {bar:<{BAR}s} {_deg(frame.theta_deg[i]):6.1f}°"
+        else:          # the hand's angle beside the commanded one instead of the bar (the hand shows it)
+            line = f"{ch:10s} {ustr} {_deg(frame.theta_deg[i]):6.1f}° hand {_deg(frame.measured_deg[i]):6.1f}°"
         lines.append(line)
     if frame.active is not None:
         lines += ["", "active constraints:" if frame.active else "active constraints: none"]

@@ -130,7 +130,7 @@ def test_the_view_page_shows_the_hand_moving(tmp_path):
         print(f"values after {time.monotonic() - t_nav:.1f} s")
         assert len(set(values)) >= 2, f"the index.mcp value on the page did not change: {values}"
         assert "active constraints" in browser.text()
-        assert _panel_fits(browser), "the panel's text is wider than the panel"
+        assert _panel_fits(browser) is None, _panel_fits(browser)
         canvases = browser.call("Runtime.evaluate", expression="document.querySelectorAll('canvas').length",
                                 returnByValue=True)["result"]["value"]
         assert canvases >= 1
@@ -164,14 +164,21 @@ MEASURED = re.compile(r"index\.mcp\s+(?:u\s+[\d.]+\s+#*\s+)?(-?[\d.]+)°\s+hand\
 STAMP = re.compile(r"t =\s+(-?[\d.]+) s")
 
 
-def _panel_fits(browser: DevTools) -> bool:
-    """The spectrum panel's text is no wider than its panel (no horizontal scrolling) and starts at the
-    panel's top (nothing empty above it: it was ~250 px)."""
-    js = ("(() => { const pre = document.querySelector('pre'); if (!pre) return false;"
+def _panel_fits(browser: DevTools) -> str | None:
+    """None when the spectrum panel's text is no wider than its panel (no horizontal scrolling) and
+    starts at the panel's top (nothing empty above it: it was ~250 px); else what is wrong."""
+    js = ("(() => { const pre = document.querySelector('pre'); if (!pre) return 'no panel text';"
           " const area = pre.closest('.mantine-ScrollArea-viewport') || pre.parentElement;"
-          " return pre.scrollWidth <= pre.parentElement.clientWidth"
-          " && pre.getBoundingClientRect().top - area.getBoundingClientRect().top < 40; })()")
-    return bool(browser.call("Runtime.evaluate", expression=js, returnByValue=True)["result"].get("value"))
+          " const wide = pre.scrollWidth - pre.parentElement.clientWidth;"
+          " const gap = pre.getBoundingClientRect().top - area.getBoundingClientRect().top;"
+          " if (wide <= 0 && gap < 40) return null;"
+          " const above = Array.from(area.querySelectorAll('*')).filter(e => e.children.length === 0"
+          " && e.getBoundingClientRect().bottom <= pre.getBoundingClientRect().top"
+          " && e.getBoundingClientRect().height > 0).map(e => `${e.tagName}.${e.className}:${Math.round("
+          "e.getBoundingClientRect().height)}:${e.innerText || ''}`.slice(0, 80)).join(' | ');"
+          " return `text ${pre.scrollWidth} px in ${pre.parentElement.clientWidth} px, ${gap} px above it (${above}); `"
+          " + pre.innerText.split('\\n').reduce((a, b) => b.length > a.length ? b : a, ''); })()")
+    return browser.call("Runtime.evaluate", expression=js, returnByValue=True)["result"].get("value")
 
 
 def _watch_live(tmp_path: Path, argv: list[str], want: str, changes: re.Pattern[str] = MEASURED,
@@ -190,15 +197,22 @@ def _watch_live(tmp_path: Path, argv: list[str], want: str, changes: re.Pattern[
         browser.call("Page.navigate", url=f"http://127.0.0.1:{port}/")
         seen: list[float] = []
         deadline = time.monotonic() + 90          # a loaded machine: software WebGL beside the loop
+        # the panel's layout, judged while the command runs (a page whose server ended shows viser's
+        # connection panel above the GUI, as it does while the page connects, collapsing once it has the GUI)
+        fits: list[str | None] = []
         while time.monotonic() < deadline and (len(set(seen)) < 2 or want not in text):
             text = browser.text()
             m = changes.search(text)
             if m:
                 seen.append(float(m.group(group)))
+                running = proc.poll() is None
+                fit = _panel_fits(browser)
+                if running and proc.poll() is None:
+                    fits.append(fit)
             time.sleep(0.5)
         assert len(set(seen)) >= 2, f"no live value on the page: {seen}"
         assert want in text, text
-        assert _panel_fits(browser), "the panel's text is wider than the panel"
+        assert fits and fits[-1] is None, fits
     finally:
         if browser is not None:
             browser.close()
