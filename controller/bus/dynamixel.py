@@ -325,10 +325,12 @@ class DynamixelBus(SdkBus):
         deadline = time.monotonic() + wait_s
         while True:
             if self._ping_model(servo_id) is not None:
-                return
+                break
             if time.monotonic() > deadline:
                 raise ServoMissing(f"servo {servo_id}: no answer within {wait_s:g} s after reboot", servo_id)
             time.sleep(0.01)
+        for hook in self.after_reboot:   # a Reboot restarts the turn count: the frame is found again
+            hook(servo_id)
 
     def set_goal_current(self, currents_ma: Mapping[int, float]) -> None:
         raw = {}

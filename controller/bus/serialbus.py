@@ -157,6 +157,7 @@ class SdkBus(Bus):
         self._goal_generation = 0   # bumped when goal limits or servos change (prepared goals go stale)
         self.latency_ms: float | None = None
         self._port_lock: PortLock | None = None
+        self.after_reboot: list[Callable[[int], None]] = []   # called with the id once a rebooted servo answers
 
     # ------------------------------------------------------------------ hooks (per vendor)
     @abc.abstractmethod

@@ -14,7 +14,8 @@ within ``travel_bound`` × its nominal ``travel_deg`` (two turns without one) is
 tendon is slack, broken or off its spool.
 
 Stopping, the mode switch and the restore are ``BusSession``'s (procedure.py): every ending leaves
-every servo limp, in position mode, with its goal current back at its current limit.
+every servo limp, in the mode play runs it in (extended position on Dynamixel X, so no switch to
+position mode restarts its turn count), with its goal current back at its current limit.
 """
 from __future__ import annotations
 
@@ -25,10 +26,12 @@ from dataclasses import dataclass
 
 from controller.bus.base import BusError, PortVanished
 from controller.bus.serialbus import SdkBus
+from controller.bus.tables import OperatingMode
 from controller.calibration.procedure import BusSession, CalEvent, ServoOutcome
 from controller.config.calibration import CalibrationGroup
 from controller.config.servos import ServoSpec
 from controller.play.ending import critical
+from controller.play.frame import multi_turn_ids, range_problem
 from controller.transmission.calibration_file import linear_entry
 
 
@@ -76,12 +79,12 @@ class LinearCalibrator(BusSession):
 
     options: LinearOptions
     pwm_ids: frozenset[int] = frozenset()   # servos without current control, limited by PWM (set per run)
+    frame_ids: frozenset[int] = frozenset()  # servos whose turn bring-up finds again (controller/play/frame.py)
 
     def run_groups(self, groups: Sequence[Sequence[ServoSpec]], options: LinearOptions | None = None) -> list[ServoOutcome]:
-        from controller.bus.tables import OperatingMode
-
         self.options = options or LinearOptions()
         ids = [s.id for g in groups for s in g]
+        self.frame_ids = frozenset(multi_turn_ids([s for g in groups for s in g], self.bus))
         self.restored, self.restore_problem = False, None
         outcomes: list[ServoOutcome] = []
         mode_set = False
@@ -109,14 +112,20 @@ class LinearCalibrator(BusSession):
                 outcomes += found
         finally:
             with critical():
-                self._restore(ids, mode_set, OperatingMode.POSITION)
+                self._restore(ids, mode_set, self._play_mode([s for g in groups for s in g]))
         return outcomes
+
+    def _play_mode(self, specs: Sequence[ServoSpec]) -> OperatingMode:
+        """The mode play runs these servos in (extended position for 1:1 Dynamixel servos,
+        controller/play/frame.py), so the next bring-up has no mode to switch: a switch to position
+        mode would restart the turn count."""
+        extended = set(multi_turn_ids(specs, self.bus))
+        everyone = all(s.id in extended for s in specs)
+        return OperatingMode.EXTENDED_POSITION if specs and everyone else OperatingMode.POSITION
 
     def _set_modes(self, ids: Sequence[int]) -> None:
         """Current-based position mode; a servo without current control (ORCA's XC430 wrist) goes to
         extended position mode, as ORCA puts its wrist, its force limited by its PWM Limit instead."""
-        from controller.bus.tables import OperatingMode
-
         models = self.bus.models if isinstance(self.bus, SdkBus) else {}
         self.pwm_ids = frozenset(sid for sid in ids if sid in models
                                  and not models[sid].supports(OperatingMode.CURRENT_POSITION))
@@ -254,6 +263,11 @@ class LinearCalibrator(BusSession):
                                 f"servo {sid} ({spec.channel}): its stops are {hi - lo} ticks apart, less than "
                                 f"{o.min_travel_rad:g} rad: the joint did not move (blocked, or no tendon)", None,
                                 measured)
+        if sid in self.frame_ids:
+            wide = range_problem(lo, hi, spec.ticks_per_rev)
+            if wide:   # bring-up could not tell this servo's turn after a power cycle
+                return ServoOutcome(sid, spec.channel, False, f"servo {sid} ({spec.channel}): stops {lo}..{hi}: "
+                                    f"{wide}; check the horn and the tendon, then calibrate again", None, measured)
         rom = spec.range_deg
         ratio = span / (rom[1] - rom[0])
         cal = linear_entry(lo * scale, hi * scale, ratio, rom, spec.inverted, scale)

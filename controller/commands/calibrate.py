@@ -162,7 +162,8 @@ def _calibrate(args: argparse.Namespace, endings: SignalEndings) -> int:
                                for t in clean_stale_temps(out_path)]:
         print(f"handctl: note: {note}", file=sys.stderr)
     job = _Job(args, setup, ids, linear, options, TerminalReporter(), endings)
-    with target_bus(setup.hand, setup.mapping, args.port, args.protocol, args.baud) as (bus, what):
+    # no turn check against the old calibration: this measures the new frame (a slipped horn included)
+    with target_bus(setup.hand, setup.mapping, args.port, args.protocol, args.baud, find_frames=False) as (bus, what):
         job.announce(what)
         outcomes = job.measure(bus)
     if isinstance(outcomes, int):

@@ -16,7 +16,7 @@ the servos are limp.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -52,17 +52,22 @@ class ModeFix:
     wanted: int
     eeprom: bool
     text: str            # "servo 3 was in current-based position mode (5), set back to position mode (3)"
+    mode: OperatingMode = OperatingMode.POSITION    # the mode an OPERATING_MODE fix sets
 
 
 def check_servo_modes(bus: Bus, ids: Sequence[int] | None = None, write_eeprom: bool = True,
-                      say: Callable[[str], None] | None = None) -> list[ModeFix]:
+                      say: Callable[[str], None] | None = None,
+                      modes: Mapping[int, OperatingMode] | None = None) -> list[ModeFix]:
     """Restore every listed servo's operating mode, force limit and status return level (see the
-    module docstring); ``say`` gets one line per change. A bus without registers (a dry run) has
-    nothing to check. UserError if an EEPROM change is needed but ``write_eeprom`` is off."""
+    module docstring); ``say`` gets one line per change. ``modes``: the mode play expects of a servo
+    where it is not position mode (1:1 servos run in extended position, controller/play/frame.py).
+    A bus without registers (a dry run) has nothing to check. UserError if an EEPROM change is
+    needed but ``write_eeprom`` is off."""
     if not isinstance(bus, SdkBus):     # a dry run or an emulated line without registers
         return []
     ids = list(ids) if ids is not None else list(bus.ids)
-    fixes = [fix for sid in ids for fix in _differences(bus, sid)]
+    wanted = modes or {}
+    fixes = [fix for sid in ids for fix in _differences(bus, sid, wanted.get(sid, OperatingMode.POSITION))]
     if not fixes:
         return []
     eeprom = [f for f in fixes if f.eeprom]
@@ -78,11 +83,11 @@ def check_servo_modes(bus: Bus, ids: Sequence[int] | None = None, write_eeprom: 
     return fixes
 
 
-def _differences(bus: SdkBus, sid: int) -> list[ModeFix]:
+def _differences(bus: SdkBus, sid: int, mode: OperatingMode) -> list[ModeFix]:
     model = bus.models[sid]
     table = model.table
     out: list[ModeFix] = []
-    position = table.operating_modes.get(OperatingMode.POSITION)
+    position = table.operating_modes.get(mode)
     in_current_mode = False
     if position is not None and table.has(Reg.OPERATING_MODE):
         raw = _read(bus, sid, Reg.OPERATING_MODE)
@@ -91,7 +96,8 @@ def _differences(bus: SdkBus, sid: int) -> list[ModeFix]:
             in_current_mode = found is OperatingMode.CURRENT_POSITION
             name = f"{MODE_NAMES[found]} mode" if found is not None else "an unknown mode"
             out.append(ModeFix(sid, Reg.OPERATING_MODE, raw, position, _in_eeprom(table, Reg.OPERATING_MODE),
-                               f"servo {sid} was in {name} ({raw}), set back to position mode ({position})"))
+                               f"servo {sid} was in {name} ({raw}), set back to {MODE_NAMES[mode]} mode ({position})",
+                               mode))
     if table.has(Reg.GOAL_CURRENT) and table.has(Reg.CURRENT_LIMIT) and in_current_mode:
         # only current-based modes use the goal current; leave it at the limit, as at power-up
         goal, limit = _read(bus, sid, Reg.GOAL_CURRENT), _read(bus, sid, Reg.CURRENT_LIMIT)
@@ -146,7 +152,7 @@ def _read(bus: SdkBus, sid: int, reg: Reg) -> int:
 
 def _write(bus: SdkBus, fix: ModeFix) -> None:
     if fix.reg is Reg.OPERATING_MODE:
-        bus.set_operating_mode([fix.servo_id], OperatingMode.POSITION)
+        bus.set_operating_mode([fix.servo_id], fix.mode)
     else:
         bus.write_setting(fix.servo_id, fix.reg, fix.wanted)
 

@@ -10,11 +10,13 @@ It closes what it opened, in reverse order, whatever happens inside the block.
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, TextIO
 
 from controller.bus.base import Bus, BusError, ServoInfo, ServoState
+from controller.config.servos import Transmission
 from controller.errors import BusFault, UserError
 from controller.play.clock import Clock
 from controller.transmission.mapping import TendonMapping
@@ -80,8 +82,10 @@ def _note(message: str) -> None:
 @contextlib.contextmanager
 def target_bus(hand: HandModel, mapping: TendonMapping, port: str | None, protocol: str | None, baud: int | None,
                dry_run: bool = False, sim_faults: str | None = None, clock: Clock | None = None,
-               out: TextIO | None = None) -> Iterator[tuple[Bus, str]]:
-    """An open bus for ``mapping``'s servos (see the module docstring); closes it on exit."""
+               out: TextIO | None = None, find_frames: bool = True) -> Iterator[tuple[Bus, str]]:
+    """An open bus for ``mapping``'s servos (see the module docstring); closes it on exit.
+    ``find_frames``: put every 1:1 servo into the calibration's turn (controller/play/frame.py);
+    off for a calibration, which measures a new frame rather than trusting the old one."""
     bus: Bus
     if dry_run:
         if port is not None:
@@ -95,7 +99,7 @@ def target_bus(hand: HandModel, mapping: TendonMapping, port: str | None, protoc
         return
     with contextlib.ExitStack() as stack:
         if port is None:
-            port, what = _start_emulator(stack, hand, protocol, baud, sim_faults)
+            port, what = _start_emulator(stack, hand, protocol, baud, sim_faults, mapping.calibration.source)
         else:
             if sim_faults:
                 raise UserError("--sim-faults is for the built-in emulator; it cannot be used with --port")
@@ -103,7 +107,7 @@ def target_bus(hand: HandModel, mapping: TendonMapping, port: str | None, protoc
         settings = hand.config.bus
         bus = _open(protocol, port, baud, mapping, hand, settings.write_eeprom)
         stack.callback(bus.close)
-        _check_modes(bus, mapping, settings.write_eeprom)
+        _check_modes(bus, hand, mapping, settings.write_eeprom, find_frames)
         yield bus, f"{what} ({bus.protocol})"
 
 
@@ -117,22 +121,33 @@ def _open(protocol: str | None, port: str, baud: int | None, mapping: TendonMapp
         raise BusFault(f"cannot bring up the bus on {port}: {err}", err.servo_id) from None
 
 
-def _check_modes(bus: Bus, mapping: TendonMapping, write_eeprom: bool) -> None:
-    """Every servo back in position mode with its full force limit (controller/play/hygiene.py)."""
+def _check_modes(bus: Bus, hand: HandModel, mapping: TendonMapping, write_eeprom: bool, find_frames: bool) -> None:
+    """Every servo back in the mode play expects with its full force limit (controller/play/hygiene.py),
+    then every 1:1 servo in the calibration's turn (controller/play/frame.py)."""
+    from controller.play import frame
     from controller.play.hygiene import check_servo_modes, return_delay_notes
 
+    specs = hand.config.servos
     try:
-        check_servo_modes(bus, mapping.ids, write_eeprom, say=_note)
+        check_servo_modes(bus, mapping.ids, write_eeprom, say=_note, modes=frame.play_modes(specs, bus))
         if not write_eeprom:
             for line in return_delay_notes(bus, mapping.ids):
                 _note(line)
+        if find_frames:
+            ids = frame.multi_turn_ids(specs, bus)
+            limits = {sid: (mapping.min_ticks[mapping.index_of(sid)], mapping.max_ticks[mapping.index_of(sid)])
+                      for sid in ids}
+            frame.find_frames(bus, ids, limits, write_eeprom, say=_note)
+            frame.keep_after_reboot(bus, ids, limits, write_eeprom, say=_note)
     except BusError as err:
         raise BusFault(f"cannot check the servos' modes on {getattr(bus, 'port_name', 'the bus')}: {err}",
                        err.servo_id) from None
 
 
 def _start_emulator(stack: contextlib.ExitStack, hand: HandModel, protocol: str | None, baud: int | None,
-                    faults: str | None) -> tuple[str, str]:
+                    faults: str | None, calibration: str | None = None) -> tuple[str, str]:
+    """firmware_sim on a pty for ``hand``, its shafts in ``calibration``'s frame (the file play uses,
+    so the emulated hand starts "just powered on" in it), when that is a file."""
     try:
         from firmware_sim import Emulator
         from firmware_sim.emulator import EmulatorError
@@ -140,6 +155,8 @@ def _start_emulator(stack: contextlib.ExitStack, hand: HandModel, protocol: str 
     except ImportError as err:  # pragma: no cover - firmware_sim ships with handctl
         raise UserError(f"no --port given and the built-in emulator is unavailable ({err})") from None
     kwargs: dict[str, Any] = {"hand": hand.source, "faults": faults or None}
+    if calibration is not None and os.path.isfile(calibration):
+        kwargs["calibration"] = calibration
     settings = hand.config.bus
     kwargs["protocol"] = protocol or settings.protocol
     kwargs["baud"] = baud or settings.baud
@@ -155,6 +172,11 @@ def _start_emulator(stack: contextlib.ExitStack, hand: HandModel, protocol: str 
     for sid in emu.ids():
         with contextlib.suppress(EmulatorError):
             emu.set_register(sid, "return_delay_time", 0)
+    if kwargs["protocol"] == "dynamixel":   # and its 1:1 servos already in Extended Position Control Mode (4)
+        for spec in hand.config.servos:
+            if spec.transmission is not Transmission.TENDON:
+                with contextlib.suppress(EmulatorError, KeyError):
+                    emu.set_register(spec.id, "operating_mode", 4)
     return emu.port, f"built-in emulator on {emu.port}"
 
 

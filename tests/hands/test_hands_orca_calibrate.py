@@ -77,7 +77,7 @@ def _check_limits(out: Path, truth: Path, ids: list[int]) -> None:
 
 def _left_as_play_expects(after: dict) -> None:
     for sid, regs in after.items():
-        assert regs["torque_enable"] == 0 and regs["operating_mode"] == 3, (sid, regs["operating_mode"])
+        assert regs["torque_enable"] == 0 and regs["operating_mode"] == 4, (sid, regs["operating_mode"])   # extended: play's mode for 1:1 servos
         if "goal_current" in regs:
             assert regs["goal_current"] in (0, regs["current_limit"]), sid   # full force (untouched: 0)
         else:   # the XC430 wrist: no current control, its force limited by PWM Limit during the run
@@ -159,7 +159,7 @@ def test_a_bus_fault_mid_calibration_exits_3_with_the_hand_safe(tmp_path: Path) 
     assert proc.returncode == 3, err
     assert "Traceback" not in err and "servo 17 (thumb.cmc): bus error" in err, err
     for sid, regs in after.items():   # 17 is off the bus: its state cannot be set, nor read back
-        assert regs["torque_enable"] == 0 and regs["operating_mode"] == 3, sid
+        assert regs["torque_enable"] == 0 and regs["operating_mode"] == 4, sid   # extended: play's mode
 
 
 def test_import_orca_carries_the_calibration_sequence_and_travel(tmp_path: Path) -> None:
