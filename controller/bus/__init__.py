@@ -95,7 +95,8 @@ def open_bus(
     ``hand`` (a ``HandConfig``, a ``HandModel`` or a path) supplies protocol and baud (its ``bus``
     section) and the ids and models (its servos' wiring) where the arguments leave them None.
     ``models`` (one name or ``{id: name}``) is checked against what the servos report. ``configure``
-    sets Return Delay Time 0 (and full status replies) where needed.
+    sets Return Delay Time (the hand's ``bus.return_delay_us``, else 0) and full status replies
+    where they differ.
     ``baud="max"``: the highest rate every model and the SDK support; servos found at another rate
     (``auto_baud=True`` searches for them) are switched to it, one servo first, verified.
     ``fast_read`` (Dynamixel): None probes Fast Sync Read once and uses it if every servo answers.
@@ -120,6 +121,8 @@ def open_bus(
         options.setdefault("auto_baud", True)
     elif isinstance(baud, bool) or not isinstance(baud, int):
         raise UserError(f"baud must be a rate in bits per second or \"max\", got {baud!r}")
+    if section is not None:
+        options.setdefault("return_delay_us", section.return_delay_us)
     kwargs: dict[str, Any] = dict(models=models, configure=configure, warn=warn, **options)
     if margin_ms is not None:
         kwargs["margin_ms"] = margin_ms

@@ -123,6 +123,7 @@ class SdkBus(Bus):
         warn: Warn | None = None,
         sysfs_root: str | None = None,
         auto_baud: bool = False,
+        return_delay_us: float = 0.0,
     ) -> None:
         """``auto_baud``: if the servos do not answer at ``baud``, look for them at the other rates
         their models support; found elsewhere and ``configure`` on, they are switched to ``baud``."""
@@ -144,6 +145,7 @@ class SdkBus(Bus):
         self.margin_ms = float(margin_ms) if margin_ms is not None else (
             PTY_MARGIN_MS if _is_pty(port) else DEFAULT_MARGIN_MS)
         self.configure = configure
+        self.return_delay_us = float(return_delay_us)   # what ``configure`` writes where it differs
         self.warn: Warn = warn or _stderr_warn
         self.warnings: list[str] = []
         self.sysfs_root = sysfs_root
@@ -446,7 +448,7 @@ class SdkBus(Bus):
         raise AssertionError("unreachable")
 
     def _configure_servos(self) -> None:
-        """Return Delay Time 0 and replies to every instruction (only where they differ)."""
+        """Return Delay Time ``return_delay_us`` and replies to every instruction (only where they differ)."""
         level_set: list[int] = []
         delay_set: dict[float, list[int]] = {}
         delay_kept: list[int] = []
@@ -458,20 +460,27 @@ class SdkBus(Bus):
                     self.write_setting(sid, Reg.STATUS_RETURN_LEVEL, self.reply_all_level, reply=False)
                     level_set.append(sid)
             delay = self.read_register(sid, Reg.RETURN_DELAY)
-            if delay != 0:
+            wanted = self.return_delay_units(sid)
+            if delay != wanted:
                 if self.read_register(sid, Reg.TORQUE_ENABLE):
                     delay_kept.append(sid)
                 else:
-                    self.write_setting(sid, Reg.RETURN_DELAY, 0)
+                    self.write_setting(sid, Reg.RETURN_DELAY, wanted)
                     delay_set.setdefault(delay * table.units.return_delay_us, []).append(sid)
         if level_set:
             self._note(f"servo {format_ids(level_set)}: Status Return Level set to {self.reply_all_level} "
                        f"(reply to every instruction)")
         for us, sids in delay_set.items():
-            self._note(f"servo {format_ids(sids)}: Return Delay Time was {us:g} us; set to 0 (EEPROM, kept)")
+            self._note(f"servo {format_ids(sids)}: Return Delay Time was {us:g} us; set to {self.return_delay_us:g} "
+                       f"us (EEPROM, kept; bus.return_delay_us)")
         if delay_kept:
-            self._note(f"servo {format_ids(delay_kept)}: Return Delay Time is not 0 but torque is on, so it was "
-                       f"left as is; turn torque off (handctl torque off) and open the bus again")
+            self._note(f"servo {format_ids(delay_kept)}: Return Delay Time is not {self.return_delay_us:g} us but "
+                       f"torque is on, so it was left as is; turn torque off (handctl torque off) and open the bus "
+                       f"again")
+
+    def return_delay_units(self, servo_id: int) -> int:
+        """``return_delay_us`` in the servo's Return Delay Time units (2 us on both vendors' tables)."""
+        return round(self.return_delay_us / self._model(servo_id).table.units.return_delay_us)
 
     # ------------------------------------------------------------------ SDK call wrapper
     def _sdk(self, fn: Callable[..., Any], *args: Any) -> Any:

@@ -172,8 +172,8 @@ def _apply(bus: SdkBus, fixes: Sequence[ModeFix]) -> None:
 
 
 def return_delay_notes(bus: Bus, ids: Sequence[int]) -> list[str]:
-    """With EEPROM writes off: one line naming the servos whose Return Delay Time is not 0 (left as
-    it is; each reply comes that much later, which costs loop rate)."""
+    """With EEPROM writes off: one line naming the servos whose Return Delay Time is not the hand's
+    ``bus.return_delay_us`` (left as it is; a longer one costs loop rate)."""
     if not isinstance(bus, SdkBus):
         return []
     slow: dict[float, list[int]] = {}
@@ -181,7 +181,8 @@ def return_delay_notes(bus: Bus, ids: Sequence[int]) -> list[str]:
         table = bus.models[sid].table
         if table.has(Reg.RETURN_DELAY):
             raw = _read(bus, sid, Reg.RETURN_DELAY)
-            if raw:
+            if raw != bus.return_delay_units(sid):
                 slow.setdefault(raw * table.units.return_delay_us, []).append(sid)
-    return [f"servo {', '.join(map(str, sids))}: Return Delay Time is {us:g} us, left as it is "
-            f"(bus.write_eeprom is false); every reply waits that long" for us, sids in slow.items()]
+    return [f"servo {', '.join(map(str, sids))}: Return Delay Time is {us:g} us, not {bus.return_delay_us:g} us "
+            f"(bus.return_delay_us), left as it is (bus.write_eeprom is false); every reply waits that long"
+            for us, sids in slow.items()]

@@ -167,11 +167,11 @@ def _start_emulator(stack: contextlib.ExitStack, hand: HandModel, protocol: str 
         raise UserError(f"built-in emulator: {err}") from None
     except (EmulatorError, OSError) as err:
         raise BusFault(f"the built-in emulator did not start: {err}") from None
-    # it stands in for a hand that was set up before (Return Delay 0), so each run does not repeat
-    # the note of a first run on real servos
+    # it stands in for a hand that was set up before (its Return Delay Time, in 2 us units), so each
+    # run does not repeat the note of a first run on real servos
     for sid in emu.ids():
         with contextlib.suppress(EmulatorError):
-            emu.set_register(sid, "return_delay_time", 0)
+            emu.set_register(sid, "return_delay_time", round(settings.return_delay_us / 2))
     if kwargs["protocol"] == "dynamixel":   # and its 1:1 servos already in Extended Position Control Mode (4)
         for spec in hand.config.servos:
             if spec.transmission is not Transmission.TENDON:

@@ -102,8 +102,8 @@ def test_write_eeprom_false_leaves_return_delay_and_says_what_it_costs(tmp_path,
     err = capsys.readouterr().err
     assert code == 0, err
     assert delay == 250
-    assert "note: servo 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15: Return Delay Time is 500 us, left as it " \
-           "is (bus.write_eeprom is false)" in err
+    assert "note: servo 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15: Return Delay Time is 500 us, not 0 us " \
+           "(bus.return_delay_us), left as it is (bus.write_eeprom is false)" in err
     assert "Return Delay Time was" not in err
 
 
@@ -113,9 +113,33 @@ def test_return_delay_write_is_a_note_said_once(capsys):
         first = capsys.readouterr().err
         assert main(["play", ONE, "--port", emu.port, "--speed", "4"]) == 0
         second = capsys.readouterr().err
-    assert "handctl: note: servo 1-15: Return Delay Time was 500 us; set to 0 (EEPROM, kept)" in first
+    assert "handctl: note: servo 1-15: Return Delay Time was 500 us; set to 0 us (EEPROM, kept; " \
+           "bus.return_delay_us)" in first
     assert "warning" not in first
     assert "Return Delay" not in second
+
+
+def test_return_delay_comes_from_the_hand_config_and_is_written_only_where_it_differs(tmp_path, capsys):
+    hand = hand_with(tmp_path, bus_extra="return_delay_us: 20")
+    with Emulator(protocol="dynamixel", hand=hand) as emu:
+        emu.set_register(3, "return_delay_time", 10)         # already 20 us: left alone
+        assert main(["play", ONE, "--port", emu.port, "--hand", str(hand), "--speed", "4"]) == 0
+        first = capsys.readouterr().err
+        delays = {sid: dxl_read(emu.port, sid, 9, 1) for sid in (1, 3, 15)}
+        assert main(["play", ONE, "--port", emu.port, "--hand", str(hand), "--speed", "4"]) == 0
+        second = capsys.readouterr().err
+    assert delays == {1: 10, 3: 10, 15: 10}                  # 2 us units
+    lines = [line for line in first.splitlines() if "Return Delay" in line]
+    assert lines == ["handctl: note: servo 1, 2, 4-15: Return Delay Time was 500 us; set to 20 us (EEPROM, kept; "
+                     "bus.return_delay_us)"], first
+    assert "Return Delay" not in second
+
+
+def test_return_delay_out_of_range_is_one_line(tmp_path, capsys):
+    hand = hand_with(tmp_path, bus_extra="return_delay_us: 600")
+    assert main(["play", ONE, "--hand", str(hand), "--dry-run"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{hand}:" in err[0] and "return_delay_us" in err[0], err
 
 
 def test_write_eeprom_must_be_a_boolean(tmp_path, capsys):
