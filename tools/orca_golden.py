@@ -49,6 +49,14 @@ CALIBRATION_METHOD = (
 TARGETS = [("golden-right.json", "orcahand-right", None),
            ("golden-left.json", "orcahand-left", None),
            ("golden-left-v21.json", "orcahand-left", 21)]
+# The same with encoder-measured joint ROMs (``joint_roms_measured``, issue 24), laid on the config's
+# ROMs in orca-core's two ``rom_frame``s: (output file, model, hardware version, rom_frame).
+MEASURED_TARGETS = [("golden-right-measured.json", "orcahand-right", None, "anchor"),
+                    ("golden-left-centered.json", "orcahand-left", None, "centered")]
+MEASURED_METHOD = (
+    "joint_roms_measured: each joint's config ROM with each end moved by a seeded draw from"
+    " [-6, 6] degrees; the limits as above, the ratio = (limit_hi - limit_lo) / (measured span), as"
+    " ORCA's routine sets it over the ROM it maps with; rom_frame as named.")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -159,6 +167,18 @@ def offline_client(motor_ids: list[int], rest: dict[int, float]) -> object:
     return OfflineDynamixelClient()
 
 
+def measured_roms(config: object, seed: int) -> dict[str, list[float]]:
+    """Encoder-measured ROMs: MEASURED_METHOD."""
+    import numpy as np
+
+    rng = np.random.default_rng([seed, 2])
+    out = {}
+    for joint in config.joint_ids:  # type: ignore[attr-defined]
+        lo, hi = config.joint_roms_dict[joint]  # type: ignore[attr-defined]
+        out[joint] = [round(float(lo + rng.uniform(-6, 6)), 2), round(float(hi + rng.uniform(-6, 6)), 2)]
+    return out
+
+
 def synthetic_calibration(config: object, seed: int) -> dict:
     """Motor limits and ratios as ORCA's calibration would record them: CALIBRATION_METHOD."""
     import numpy as np
@@ -178,8 +198,8 @@ def synthetic_calibration(config: object, seed: int) -> dict:
     return {"motor_limits": limits, "joint_to_motor_ratios": ratios, "hardstop_ticks": ticks}
 
 
-def load_hand(model: str, hardware_version: int | None, seed: int, workdir: Path
-              ) -> tuple[OrcaHand, dict]:
+def load_hand(model: str, hardware_version: int | None, seed: int, workdir: Path,
+              rom_frame: str | None = None) -> tuple[OrcaHand, dict]:
     """ORCA's hand for a packaged model, with a synthetic calibration.yaml written by ORCA."""
     from orca_core import CalibrationResult, OrcaHand, OrcaHandConfig
     from orca_core.maintenance.calibration_routine import persist_calibration
@@ -190,11 +210,24 @@ def load_hand(model: str, hardware_version: int | None, seed: int, workdir: Path
                          "use it instead of the synthetic one")
     config = config.with_hardware_version(hardware_version)
     cal = synthetic_calibration(config, seed)
-    cal_path = workdir / f"{model}-hw{hardware_version}-calibration.yaml"
+    cal_path = workdir / f"{model}-hw{hardware_version}-{rom_frame}-calibration.yaml"
     persist_calibration(str(cal_path), include_encoder=False, result=CalibrationResult(
         motor_limits_dict=cal["motor_limits"],
         joint_to_motor_ratios_dict=cal["joint_to_motor_ratios"],
         calibrated=True, wrist_calibrated=True))
+    if rom_frame is not None:
+        import yaml
+
+        roms = measured_roms(config, seed)
+        for joint, (lo, hi) in roms.items():
+            motor = config.joint_to_motor_map[joint]
+            limits = cal["motor_limits"][motor]
+            cal["joint_to_motor_ratios"][motor] = float((limits[1] - limits[0]) / (hi - lo))
+        cal["joint_roms_measured"], cal["rom_frame"] = roms, rom_frame
+        doc = yaml.safe_load(cal_path.read_text())
+        doc["joint_to_motor_ratios"] = dict(cal["joint_to_motor_ratios"])
+        doc["joint_roms_measured"], doc["rom_frame"] = roms, rom_frame
+        cal_path.write_text(yaml.safe_dump(doc))
     config = OrcaHandConfig.from_config_path(config_path=config.config_path,
                                              calibration_path=str(cal_path))
     hand = OrcaHand(config=config.with_hardware_version(hardware_version))
@@ -257,9 +290,10 @@ def inside(out_dir: Path, count: int, seed: int) -> int:
     version = md.version("orca-core")
     if version != ORCA_VERSION:
         raise SystemExit(f"orca-core {version} in this venv, want {ORCA_VERSION}")
+    targets = [(*t, None) for t in TARGETS] + MEASURED_TARGETS
     with tempfile.TemporaryDirectory(prefix="orca-golden-") as tmp:
-        for name, model, hw in TARGETS:
-            hand, cal = load_hand(model, hw, seed, Path(tmp))
+        for name, model, hw, rom_frame in targets:
+            hand, cal = load_hand(model, hw, seed, Path(tmp), rom_frame)
             cfg = hand.config
             signed = {j: (-m if cfg.joint_inversion_dict.get(j) else m)
                       for j, m in cfg.joint_to_motor_map.items()}
@@ -282,7 +316,10 @@ def inside(out_dir: Path, count: int, seed: int) -> int:
                     "joint_to_motor_ratios": {str(m): v for m, v in
                                               sorted(cal["joint_to_motor_ratios"].items())},
                     "hardstop_ticks": {str(m): v for m, v in sorted(cal["hardstop_ticks"].items())},
-                },
+                } | ({"measured_method": MEASURED_METHOD, "joint_roms_measured": cal["joint_roms_measured"],
+                      "rom_frame": rom_frame,
+                      "effective_joint_roms": {j: list(r) for j, r in hand.effective_joint_roms_dict.items()}}
+                     if rom_frame is not None else {}),
                 "conversion": {
                     "motor_rad": "OrcaHand._joint_to_motor_pos: limit_lo + (theta - rom_lo)"
                                  "*ratio, or limit_lo + (rom_hi - theta)*ratio when inverted;"

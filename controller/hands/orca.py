@@ -17,7 +17,7 @@ from ``joint_motor_travel_v21`` (or ORCA's mock ratio 0.007 rad/deg) starting at
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -232,13 +232,37 @@ def _sequence(steps: Any, channels: dict[str, str], f: _File) -> tuple[tuple[str
     return tuple(groups)
 
 
+ROM_FRAME_ANCHOR, ROM_FRAME_CENTERED = "anchor", "centered"     # orca-core's rom_frame values
+# what `import orca` reads of each file; every other key is listed as ignored
+CONFIG_KEYS = ("type", "joint_ids", "joint_to_motor_map", "joint_to_motor_map_v21", "joint_roms",
+               "joint_motor_travel_v21", "calibration_sequence")
+CALIBRATION_KEYS = ("motor_limits", "joint_to_motor_ratios", "joint_roms_measured", "rom_frame")
+
+
 @dataclass(frozen=True)
 class OrcaCalibration:
-    """ORCA's ``calibration.yaml``: per motor ``(lo_rad, hi_rad, ratio)`` and the line it is on."""
+    """ORCA's ``calibration.yaml``: per motor ``(lo_rad, hi_rad, ratio)`` and the line it is on; per
+    joint the ROM its encoders measured (``joint_roms_measured``) and how that is laid on the
+    config's ROM (``rom_frame``: anchor or centered); the file's keys."""
 
     source: str
     motors: dict[int, tuple[float, float, float]]
     lines: dict[int, int | None]
+    roms_measured: dict[str, tuple[float, float]] = field(default_factory=dict)
+    rom_frame: str = ROM_FRAME_ANCHOR
+    keys: tuple[str, ...] = ()
+
+    def map_rom(self, joint: str, rom: tuple[float, float]) -> tuple[float, float]:
+        """The ROM orca-core's joint ↔ motor map uses for ``joint`` (its ``effective_joint_roms_dict``):
+        the config's, or the measured one (anchor), or the config's widened or narrowed by half the
+        difference at each end (centered)."""
+        measured = self.roms_measured.get(joint)
+        if measured is None:
+            return rom
+        if self.rom_frame == ROM_FRAME_CENTERED:
+            half = ((measured[1] - measured[0]) - (rom[1] - rom[0])) / 2.0
+            return rom[0] - half, rom[1] + half
+        return measured
 
 
 def read_calibration(model_dir: str | Path) -> OrcaCalibration | None:
@@ -266,7 +290,20 @@ def read_calibration(model_dir: str | Path) -> OrcaCalibration | None:
             raise f.error(f"motor {motor}: ratio {_short(ratios.get(motor))} is not calibrated", ratios, motor)
         ratio = f.number(ratios[motor], f"motor {motor}: ratio", RATIO_RAD_PER_DEG, ratios, motor)
         out[motor] = (lo, hi, ratio)
-    return OrcaCalibration(f.src, out, {m: yamlio.line_of(limits, m) for m in out})
+    roms: dict[str, tuple[float, float]] = {}
+    raw = data.get("joint_roms_measured") or {}
+    measured = f.mapping(raw, "joint_roms_measured", data, "joint_roms_measured")
+    for joint, pair in measured.items():
+        lo, hi = f.pair(pair, f"joint_roms_measured: joint {_short(joint)}", JOINT_DEG, measured, joint)
+        if hi - lo < MIN_RANGE_DEG:
+            raise f.error(f"joint_roms_measured: joint {joint}: [{lo:g}, {hi:g}] is narrower than "
+                          f"{MIN_RANGE_DEG:g} degrees", measured, joint)
+        roms[str(joint)] = (lo, hi)
+    frame = data.get("rom_frame", ROM_FRAME_ANCHOR)
+    if frame not in (ROM_FRAME_ANCHOR, ROM_FRAME_CENTERED):   # orca-core falls back to anchor
+        frame = ROM_FRAME_ANCHOR
+    return OrcaCalibration(f.src, out, {m: yamlio.line_of(limits, m) for m in out}, roms, str(frame),
+                           tuple(str(k) for k in data))
 
 
 def goal_range(model: str) -> tuple[int, int]:
@@ -339,7 +376,13 @@ def build(model: OrcaModel, measured: OrcaCalibration | None,
                 raise UserError(f"no limits for motor {j.motor} ({j.name}); expected an entry for every motor of "
                                 f"joint_to_motor_map", measured.source)
             lo_rad, hi_rad, ratio = measured.motors[j.motor]
-            check_limits(j, lo_rad, hi_rad, ratio, _model_of(j), measured.source, measured.lines.get(j.motor))
+            rom = measured.map_rom(j.name, j.rom)
+            check_limits(replace(j, rom=rom), lo_rad, hi_rad, ratio, _model_of(j), measured.source,
+                         measured.lines.get(j.motor))
+            cals[j.motor] = _measured_entry(lo_rad, hi_rad, ratio, j, rom)
+            comments[j.motor] = f"{j.channel} (ORCA {j.name}{', inverted' if j.inverted else ''}" \
+                                f"{', measured ROM' if rom != j.rom else ''})"
+            continue
         else:
             span = j.rom[1] - j.rom[0]
             travel = model.travel_deg.get(j.name)
@@ -350,6 +393,33 @@ def build(model: OrcaModel, measured: OrcaCalibration | None,
         comments[j.motor] = f"{j.channel} (ORCA {j.name}{', inverted' if j.inverted else ''})"
     method = "auto" if measured is not None else "nominal"
     return config, Calibration(cals, method, config["name"]), comments
+
+
+def _measured_entry(lo_rad: float, hi_rad: float, ratio: float, j: OrcaJoint,
+                    rom: tuple[float, float]) -> ServoCalibration:
+    """A calibrated motor's entry when orca-core maps it over ``rom`` (its effective ROM), not the
+    joint's config ROM: the same ticks and ratio, ``zero_ticks`` where orca-core puts 0°, and
+    ``min_rad`` moved so that handctl's ``min_rad + (θ − rom_lo)·ratio`` over the config ROM is
+    orca-core's ``lo + (θ − m_lo)·ratio`` (inverted: ``(m_hi − θ)``, ``(rom_hi − θ)``)."""
+    entry = linear_entry(lo_rad, hi_rad, ratio, rom, j.inverted, POS_SCALE)
+    if rom == j.rom:
+        return entry
+    shift = (rom[1] - j.rom[1]) if j.inverted else (j.rom[0] - rom[0])
+    return replace(entry, min_rad=lo_rad + shift * ratio)
+
+
+def key_lines(model_dir: str | Path, measured: OrcaCalibration | None) -> list[str]:
+    """One line of the keys ``import orca`` carries over, one of those it ignores (config.yaml and
+    calibration.yaml)."""
+    data = yamlio.load_file(str(Path(model_dir) / "config.yaml"))
+    config_keys = [str(k) for k in data] if isinstance(data, dict) else []
+    cal_keys = list(measured.keys) if measured is not None else []
+    used = [k for k in config_keys if k in CONFIG_KEYS] + [f"calibration.yaml {k}" for k in cal_keys
+                                                             if k in CALIBRATION_KEYS]
+    ignored = [k for k in config_keys if k not in CONFIG_KEYS] + [f"calibration.yaml {k}" for k in cal_keys
+                                                                    if k not in CALIBRATION_KEYS]
+    return [f"carried over: {', '.join(used) or 'nothing'}",
+            f"ignored: {', '.join(ignored) or 'nothing'}"]
 
 
 def _model_of(j: OrcaJoint) -> str:
@@ -412,6 +482,7 @@ def import_orca(model_dir: str | Path, out: str | Path, hardware_version: int | 
     except OSError as err:
         raise UserError(f"cannot write {err.filename or out}: {err.strerror}") from None
     lines = [f"wrote {out} ({len(model.joints)} joints, {len(model.joints)} servos, side {model.side}) and {cal_path}"]
+    lines += key_lines(model_dir, measured)
     if measured is None:
         lines.append(f"no calibration.yaml in {model_dir}: {cal_path.name} is nominal; every play will say so "
                      f"until the hand is calibrated")

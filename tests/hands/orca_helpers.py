@@ -33,5 +33,9 @@ def write_model_dir(path: Path, data: dict, calibrated: bool = True) -> Path:
         out += [f"  {m}: [{lo!r}, {hi!r}]" for m, (lo, hi) in cal["motor_limits"].items()]
         out.append("joint_to_motor_ratios:")
         out += [f"  {m}: {r!r}" for m, r in cal["joint_to_motor_ratios"].items()]
+        if "joint_roms_measured" in cal:   # an encoder hand's calibration (orca-core 0.12.0)
+            out.append("joint_roms_measured:")
+            out += [f"  {j}: [{lo!r}, {hi!r}]" for j, (lo, hi) in cal["joint_roms_measured"].items()]
+            out.append(f"rom_frame: {cal['rom_frame']}")
         (path / "calibration.yaml").write_text("\n".join(out) + "\n", encoding="utf-8")
     return path

@@ -1,6 +1,7 @@
 """`handctl import orca`: handctl commands ORCA's own motor goals (orca-core 0.12.0 golden vectors)."""
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -13,11 +14,17 @@ from controller.cli import main
 from controller.hands.orca import channel_of
 from controller.play.config import load_play_setup
 
-FILES = ["golden-right.json", "golden-left.json", "golden-left-v21.json"]
+CONFIG_ROMS = ["golden-right.json", "golden-left.json", "golden-left-v21.json"]
+# encoder hands: orca-core maps over joint_roms_measured (anchor, centered) and clamps to the config ROMs
+MEASURED = ["golden-right-measured.json", "golden-left-centered.json"]
+FILES = CONFIG_ROMS + MEASURED
 
 
 def imported(tmp_path: Path, name: str, calibrated: bool = True):
-    data = golden(name)
+    return imported_from(tmp_path, golden(name), calibrated)
+
+
+def imported_from(tmp_path: Path, data: dict, calibrated: bool = True):
     model_dir = write_model_dir(tmp_path / "model", data, calibrated)
     out = tmp_path / "hand.yaml"
     # each golden file records the map it used (the v2.1 file its v2.1 map), written as the dir's map
@@ -47,16 +54,20 @@ def test_goals_match_orca_within_one_tick(tmp_path: Path, name: str) -> None:
         got = goals_for(setup, pose["joints"])
         for motor, want in pose["ticks"].items():
             err = abs(got[int(motor)] - int(want))
-            worst = max(worst, err)
             if err:
                 differ.append((int(motor), int(want), got[int(motor)]))
+            lo, hi = limits[int(motor)]
+            if lo <= int(want) <= hi or name not in MEASURED:   # past a limit: the clamp, checked below
+                worst = max(worst, err)
     assert worst <= 1, f"{name}: worst {worst} ticks"
     # The only differences: ORCA truncates a ROM-end goal one tick past its own measured limit (a
     # limit on a whole tick, divided back, lands a hair inside it); handctl clamps to the limit.
     for motor, want, got in differ:
         lo, hi = limits[motor]
         assert not lo <= want <= hi and got in (lo, hi), (motor, want, got, lo, hi)
-    assert len(differ) <= 4
+    # A measured ROM narrower than the config's maps the config's ends past the motor limits, which
+    # orca-core commands as they are: then handctl clamps (above), on as many poses as need it.
+    assert len(differ) <= 4 or name in MEASURED
 
 
 @pytest.mark.parametrize("name", FILES)
@@ -109,7 +120,7 @@ def _setup(name: str, tmp_path_factory) -> object:
 
 
 @settings(max_examples=200, deadline=None)
-@given(name=st.sampled_from(FILES), fractions=st.lists(st.floats(0.0, 1.0), min_size=17, max_size=17))
+@given(name=st.sampled_from(CONFIG_ROMS), fractions=st.lists(st.floats(0.0, 1.0), min_size=17, max_size=17))
 def test_import_goals_inverse_round_trip(tmp_path_factory, name: str, fractions: list[float]) -> None:
     setup = _setup(name, tmp_path_factory)
     hand, mapping = setup.hand, setup.mapping
@@ -184,3 +195,50 @@ def test_the_tick_paths_goals_are_each_servos_own_arithmetic(tmp_path: Path, rou
             [g for g, out in zip(goals, outside, strict=True) if not out]
 
     check()
+
+
+@pytest.mark.parametrize("name", MEASURED)
+def test_measured_roms_move_the_goals_as_orca_does(tmp_path: Path, name: str) -> None:
+    """joint_roms_measured changes the goals (up to tens of ticks), and inside the limits handctl
+    follows orca-core's to the tick: the import does not ignore the key."""
+    data, setup = imported(tmp_path, name)
+    limits = {sid: (setup.mapping.min_ticks[i], setup.mapping.max_ticks[i]) for i, sid in enumerate(setup.mapping.ids)}
+    inside = moved = 0
+    plain = {j: data["calibration"]["joint_roms_measured"][j] != rom for j, rom in data["model"]["joint_roms"].items()}
+    assert sum(plain.values()) >= 10
+    for pose in data["poses"][4:]:
+        got = goals_for(setup, pose["joints"])
+        for motor, want in pose["ticks"].items():
+            lo, hi = limits[int(motor)]
+            if lo <= want <= hi:
+                inside += 1
+                assert abs(got[int(motor)] - want) <= 1, (motor, want, got[int(motor)])
+    # against the same calibration without the key: far off
+    bare = json.loads(json.dumps(data))
+    del bare["calibration"]["joint_roms_measured"], bare["calibration"]["rom_frame"]
+    joints = {abs(int(m)): j for j, m in data["model"]["joint_to_motor_map"].items()}
+    for m, (lo, hi) in bare["calibration"]["motor_limits"].items():   # the ratio over the config's ROM
+        rom = data["model"]["joint_roms"][joints[int(m)]]
+        bare["calibration"]["joint_to_motor_ratios"][m] = (hi - lo) / (rom[1] - rom[0])
+    _, plain_setup = imported_from(tmp_path / "bare", bare)
+    for pose in data["poses"][4:50]:
+        a, b = goals_for(setup, pose["joints"]), goals_for(plain_setup, pose["joints"])
+        moved = max(moved, max(abs(a[m] - b[m]) for m in a))
+    assert inside > 10_000 and moved > 20, (inside, moved)
+
+
+def test_import_says_what_it_carries_over_and_what_it_ignores(tmp_path: Path, capsys) -> None:
+    data = golden("golden-right-measured.json")
+    model_dir = write_model_dir(tmp_path / "model", data)
+    with open(model_dir / "config.yaml", "a", encoding="utf-8") as fh:
+        fh.write("sensors: {}\nuse_joint_feedback: true\njoint_encoder_joints: [index_mcp]\n")
+    assert main(["import", "orca", str(model_dir), "--out", str(tmp_path / "h.yaml")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    carried = [line for line in err if line.startswith("handctl: carried over: ")]
+    ignored = [line for line in err if line.startswith("handctl: ignored: ")]
+    assert len(carried) == 1 and len(ignored) == 1, err
+    for key in ("joint_ids", "joint_to_motor_map", "joint_roms", "calibration.yaml joint_roms_measured",
+                "calibration.yaml rom_frame", "calibration.yaml motor_limits"):
+        assert key in carried[0], carried
+    for key in ("sensors", "use_joint_feedback", "joint_encoder_joints", "calibration.yaml calibrated"):
+        assert key in ignored[0] and key not in carried[0].split(": ", 2)[-1].split(", "), ignored
