@@ -85,15 +85,19 @@ def _restore_settings(bus: SdkBus, ids: list[int], hand: str | None) -> None:
     from controller.play.hygiene import check_servo_modes
 
     write_eeprom = True
+    modes = None
     if hand:
         from controller.config.handconfig import load_hand_config
+        from controller.play.frame import play_modes
 
-        write_eeprom = load_hand_config(hand).bus.write_eeprom
+        config = load_hand_config(hand)
+        write_eeprom = config.bus.write_eeprom
+        modes = play_modes(config.servos, bus)     # 1:1 servos stay in extended position mode
 
     def say(line: str) -> None:
         print(f"handctl: note: {line}", file=sys.stderr)
 
     try:
-        check_servo_modes(bus, ids, write_eeprom, say=say)
+        check_servo_modes(bus, ids, write_eeprom, say=say, modes=modes)
     except BusError as err:
         raise BusFault(f"torque off confirmed, but the servos' settings could not be put back: {err}") from None

@@ -42,6 +42,7 @@ MOCK_RATIO = 0.007                                 # orca-core MockOrcaHand: rad
 NOMINAL_SPEED_DPS = 300.0                          # ORCA has no joint speed limit; nominal
 FINGER_MODEL = "XC330-T288"                        # orca-core constants: finger motors
 WRIST_MODEL = "XC430-W240"                         # orca-core's XC430-T240BB wrist: model number 1080
+ORCA_RETURN_DELAY_US = 20    # orca-core constants: DYNAMIXEL_RETURN_DELAY_TIME_US, "validated on assembled hands"
 MAX_MOTOR_ID = 252                                 # Dynamixel ids (controller/bus/ids.py)
 TRAVEL_DEG = Bound("motor travel", "deg", 0.0, TRAVEL_TURNS.hi * 360.0, lo_open=True)   # joint_motor_travel_v21
 LIMIT_RAD = Bound("motor limit", "rad", SERVO_TICKS.lo * POS_SCALE, SERVO_TICKS.hi * POS_SCALE)
@@ -363,7 +364,8 @@ def build(model: OrcaModel, measured: OrcaCalibration | None,
         "side": model.side,
         "fingers": fingers,
         "servos": {"defaults": {"rounding": "toward_zero"}, "list": servos},
-        "bus": {"protocol": "dynamixel", "baud": 1000000, "rate_hz": 100, "feedback_every": 1},
+        "bus": {"protocol": "dynamixel", "baud": 1000000, "rate_hz": 100, "feedback_every": 1,
+                "return_delay_us": ORCA_RETURN_DELAY_US},
         "calibration": calibration_name,
     }
     if model.sequence:
@@ -433,6 +435,8 @@ SECTION_NOTES = {
               "arithmetic: rad = lo + (theta - rom_lo)*ratio (inverted: rom_hi - theta), ticks truncated.\n"
               "travel_deg: ORCA's joint_motor_travel_v21 (motor degrees between the joint's hard stops).",
     "calibration": "Motor limits and ratios, kept apart (ORCA's calibration.yaml, converted).",
+    "bus": "return_delay_us: orca-core's DYNAMIXEL_RETURN_DELAY_TIME_US (20 us, validated on assembled\n"
+           "hands; 0 is not yet proven safe against transceiver turnaround, its constants say).",
     "calibration_sequence": "ORCA's calibration_sequence: `handctl calibrate` drives each group to its flex stops,\n"
                             "then its extend stops, together (docs/hands.md).",
 }
