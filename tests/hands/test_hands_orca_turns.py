@@ -317,3 +317,23 @@ def test_calibrate_then_a_power_cycle_then_play(tmp_path: Path) -> None:
         assert measured[sid].min_ticks <= min(goals) and max(goals) <= measured[sid].max_ticks, sid
         spans.append(max(goals) - min(goals))
     assert sum(span > 100 for span in spans) >= 2, spans     # the index and ring abductions spread
+
+
+def test_a_reboot_finds_the_servos_turn_again(tmp_path: Path) -> None:
+    """A Reboot restarts the turn count: the bus finds the servo's turn again before the loop holds it."""
+    from controller.bus.tables import Reg
+    from controller.play.target import target_bus
+
+    hand, _data, _shift = _hand(tmp_path, "across_0")
+    setup = load_play_setup(hand)
+    limits = _limits(hand)
+    cal = load_calibration(hand.with_name("hand.calibration.yaml")).servos
+    sid = next(s for s in IDS if cal[s].zero_ticks < 0 and limits[s][1] > 100)   # open hand below 0, range above
+    lo, hi = limits[sid]
+    with Emulator(protocol="dynamixel", hand=hand) as emu, \
+            target_bus(setup.hand, setup.mapping, emu.port, None, None) as (bus, _what):
+        assert lo <= bus.read_register(sid, Reg.PRESENT_POSITION) <= hi
+        emu.set_register(sid, "present_position", hi - 20)     # the shaft now a raw turn further on
+        bus.reboot(sid)
+        after = bus.read_register(sid, Reg.PRESENT_POSITION)
+    assert abs(after - (hi - 20)) <= 2, (sid, after, lo, hi)
