@@ -7,7 +7,9 @@ XC430 wrist; EEPROM, so kept across power-up); a vendor tool may have changed th
 level. Those are every register a calibration writes besides goals and torque (it leaves the
 current limit, the position limits, the drive mode and the return delay alone). ``check_servo_modes``
 reads every servo's operating mode, its force limit and its status return level and restores what
-the hand expects — position mode, the full force limit, replies to every instruction — with torque
+the hand expects — position mode (extended position for a 1:1 Dynamixel servo, whose calibrated
+range may lie outside one turn: controller/play/frame.py), the full force limit, replies to every
+instruction — with torque
 off for the EEPROM writes and one line per change. With ``bus: {write_eeprom: false}`` in the hand
 config an EEPROM change is refused instead, with the fix. ``play``, ``session`` and ``calibrate``
 run it when they open the bus (``controller.play.target.target_bus``), ``handctl torque off`` once
