@@ -73,8 +73,9 @@ def test_torque_off_puts_back_the_pwm_limit_a_killed_calibration_left(tmp_path):
     assert proc.returncode == 0, err
     assert "torque off: servo 1-" in out
     assert f"servo 1: PWM limit was {left['pwm_limit']} of 885" in err and "set back to 885 (100 %)" in err, err
-    assert "servo 1 was in extended position mode (4), set back to position mode (3)" in err, err
-    assert after == {"torque": 0, "mode": POSITION, "pwm_limit": PWM_FULL}, after
+    # extended position is the mode play runs ORCA's 1:1 servos in (docs/bus.md "Turns"): left there
+    assert "servo 1 was in" not in err, err
+    assert after == {"torque": 0, "mode": EXTENDED, "pwm_limit": PWM_FULL}, after
 
 
 def test_the_next_open_puts_back_the_pwm_limit_and_says_so(capsys):
