@@ -92,7 +92,10 @@ def _restore_settings(bus: SdkBus, ids: list[int], hand: str | None) -> None:
 
         config = load_hand_config(hand)
         write_eeprom = config.bus.write_eeprom
-        modes = play_modes(config.servos, bus)     # 1:1 servos stay in extended position mode
+        try:    # 1:1 servos stay in extended position mode; a file of ids and models only has none
+            modes = play_modes(config.servos, bus)
+        except UserError:
+            modes = None
 
     def say(line: str) -> None:
         print(f"handctl: note: {line}", file=sys.stderr)
