@@ -140,7 +140,9 @@ def _limits(hand: Path) -> dict[int, tuple[int, int]]:
     return {sid: (m.min_ticks[i], m.max_ticks[i]) for i, sid in enumerate(m.ids)}
 
 
-@pytest.mark.parametrize("kind", list(KINDS))
+# two kinds in the default run, all four in the slow set (each is three pose runs of 2 s)
+@pytest.mark.parametrize("kind", [k if k in ("negative", "across_0") else pytest.param(k, marks=pytest.mark.slow)
+                                  for k in KINDS])
 def test_pose_reaches_orcas_goals_from_just_powered_on(tmp_path: Path, kind: str) -> None:
     hand, data, shift = _hand(tmp_path, kind)
     _check_kind(hand, kind)
