@@ -5,7 +5,8 @@ Each chosen servo goes, torque off, into current-based position mode with its go
 tension current, is given its present position as goal (clamped to its calibrated range) and its
 torque. A tendon pulled tighter by hand meets a servo that holds with no more force than that
 current; ``rows()`` reads position and current for the live lines. ``finish()``, whatever ended the
-hold, turns the chosen servos limp, puts them back in position mode with the goal current at their
+hold, turns the chosen servos limp, puts them back in the mode play runs them in (position, or
+extended position for a 1:1 servo: controller/play/frame.py) with the goal current at their
 Current Limit, then has ``controller.play.hygiene.check_servo_modes`` read every register play
 expects and put back any that still differs.
 
@@ -294,15 +295,21 @@ class Tensioner:
 
     # -- the end -------------------------------------------------------------------------------------
     def finish(self, write_eeprom: bool = True) -> list[str]:
-        """Limp, position mode, goal current at the Current Limit; then every register play expects,
+        """Limp, play's mode, goal current at the Current Limit; then every register play expects,
         checked (``check_servo_modes``). Returns its lines. Raises the bus's error if it could not."""
+        from controller.play.frame import play_modes
         from controller.play.hygiene import check_servo_modes
 
         if not self.started:
             return []
         with critical():
             self.bus.set_torque(self.ids, False)
-            self.bus.set_operating_mode(self.ids, OperatingMode.POSITION)
+            # the mode play runs each servo in: extended position keeps a 1:1 servo's turn (a switch
+            # to position mode would restart its count within one turn: controller/play/frame.py)
+            modes = play_modes(self.specs, self.bus)
+            for mode in sorted({modes.get(sid, OperatingMode.POSITION) for sid in self.ids}, key=lambda m: m.value):
+                self.bus.set_operating_mode([sid for sid in self.ids if modes.get(sid, OperatingMode.POSITION) is mode],
+                                            mode)
             write = getattr(self.bus, "write_setting", None)
             read = getattr(self.bus, "read_register", None)
             if write is not None and read is not None:
@@ -310,16 +317,19 @@ class Tensioner:
                     table = self.bus.models[sid].table          # type: ignore[attr-defined]
                     if table.has(Reg.GOAL_CURRENT) and table.has(Reg.CURRENT_LIMIT):
                         write(sid, Reg.GOAL_CURRENT, int(read(sid, Reg.CURRENT_LIMIT)))
-            self.restored = [f.text for f in check_servo_modes(self.bus, self.ids, write_eeprom)]
+            self.restored = [f.text for f in check_servo_modes(self.bus, self.ids, write_eeprom, modes=modes)]
             self.started = False
         return self.restored
 
     def finish_each(self) -> None:
         """After a failed ``finish``: each servo on its own, so one off the bus leaves the others limp."""
+        from controller.play.frame import play_modes
+
+        modes = play_modes(self.specs, self.bus)
         for sid in self.ids:
             try:
                 self.bus.set_torque([sid], False)
-                self.bus.set_operating_mode([sid], OperatingMode.POSITION)
+                self.bus.set_operating_mode([sid], modes.get(sid, OperatingMode.POSITION))
             except PortVanished:
                 return
             except BusError:

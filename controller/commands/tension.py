@@ -108,7 +108,7 @@ def _tension(args: argparse.Namespace, setup: Any, specs: Sequence[Any], endings
                                f"position mode): reconnect, then `handctl torque off`", gone.servo_id) from None
             except BusError as fault:
                 if _finish_quietly(t, setup):
-                    raise BusFault(f"tension stopped: {fault}; servo {names} limp, back in position mode") from None
+                    raise BusFault(f"tension stopped: {fault}; servo {names} limp, back in the mode play runs them in") from None
                 lost = BusFault(f"tension stopped: {fault}")
                 # the CLI's line for a fault whose torque off is not confirmed (controller/cli.py fault_line)
                 lost.result = SimpleNamespace(exit_action=f"torque_off failed: servo {names} not all put back; "
@@ -124,7 +124,7 @@ def _tension(args: argparse.Namespace, setup: Any, specs: Sequence[Any], endings
                 raise BusFault(f"tension ended, but the servos could not all be put back: {fault}") from None
         for fix in fixes:
             print(f"handctl: note: {fix}", file=err)
-        back = "limp, back in position mode at their full force limit"
+        back = "limp, back in the mode play runs them in, at their full force limit"
         if why is tension.Ending.HOT:
             raise BusFault(f"tension stopped: {line}; servo {names} {back}")
         print(f"handctl: tension ended ({why.value if why is not tension.Ending.SIGNAL else _signal_name(endings)}); "
