@@ -238,9 +238,9 @@ class TendonHand:
         self.passive: dict[str, PassiveJoint] = {}
         self.joint_order: tuple[str, ...] = tuple(joints)      # every joint in config order, passive ones too
         self.bus: SimBus | None = None
-        self._last_key: tuple | None = None
         self._init_springs()
         self.groups = self._make_groups()
+        self._group_keys: list[tuple | None] = [None] * len(self.groups)   # per group, its last converged inputs
 
     # --- set-up ----------------------------------------------------------------------------
     def _init_springs(self) -> None:
@@ -308,21 +308,32 @@ class TendonHand:
                     if by_id_match or (f.channel is not None and t.channel == f.channel):
                         snapped.add(t.servo_id)
         by_id = {s.id: s for s in servos}
-        key = (tuple(round(s.q, 6) for s in servos), tuple(sorted(snapped)), tuple(id(f) for f in spasms),
-               tuple(s.torque_on for s in servos))
-        if key == self._last_key:
-            self._publish_loads(by_id)
-            return
+        faulted = (tuple(sorted(snapped)), tuple(id(f) for f in spasms))
         spasm_by_joint: dict[str, list[tuple[float, float, float]]] = {}
         for f in spasms:
             spasm_by_joint.setdefault(f.joint or "", []).append((f.lo_deg * DEG, f.hi_deg * DEG, f.gain))
-        converged = True
-        for g in self.groups:
+        keys = self._group_keys
+        for index, g in enumerate(self.groups):
+            # groups share no joint or tendon: one whose shafts, torque and faults are as they were
+            # when it last converged is at that equilibrium still (a finger at rest costs nothing)
+            key = (self._group_shafts(g, by_id), faulted)
+            if key == keys[index]:
+                continue
             for t in g.tendons:
                 t.snapped = t.servo_id in snapped
-            converged &= self._settle_group(g, by_id, spasm_by_joint)
+            converged = self._settle_group(g, by_id, spasm_by_joint)
+            keys[index] = (self._group_shafts(g, by_id), faulted) if converged else None
         self._publish_loads(by_id)
-        self._last_key = (tuple(round(s.q, 6) for s in servos), key[1], key[2], key[3]) if converged else None
+
+    def forget_equilibrium(self) -> None:
+        """Solve every group again on the next settle (its inputs are not all in the group keys)."""
+        self._group_keys = [None] * len(self.groups)
+
+    @staticmethod
+    def _group_shafts(g: Group, by_id: dict[int, Servo]) -> tuple:
+        """What a group's equilibrium depends on besides faults: its servos' shafts and torque."""
+        return tuple((round(s.q, 6), s.torque_on) if (s := by_id.get(t.servo_id)) is not None else None
+                     for t in g.tendons)
 
     def poked(self, servos: list[Servo], now: float) -> None:
         """A test moved a shaft or changed a servo at once (`Emulator.set_register`): settle on it."""

@@ -170,7 +170,7 @@ class MujocoHand(TendonHand):
     def poked(self, servos: list[Servo], now: float) -> None:
         """A poked shaft is a jump no finger can follow: place the hand at the quasi-static plant's
         equilibrium for the new shafts (joints at rest there, controls at the shafts), then go on."""
-        self._last_key = None
+        self.forget_equilibrium()
         TendonHand.settle(self, servos, now)
         d = self.data
         for name, j in self.joints.items():

@@ -210,3 +210,36 @@ def test_a_linear_servo_without_a_ratio_travel_or_limits_says_so(tmp_path: Path)
     (tmp_path / "cal.yaml").write_text("format: 1\nservos:\n  1: {zero_ticks: 100, min_ticks: 0, max_ticks: 1000}\n")
     arm = load_hand_sim(bad).tendons[0].routing["wrist.flex"]   # the calibrated span over the range: 8 mm spool
     assert arm == pytest.approx(8.0 * 1000 * (2 * math.pi / 4096) / math.radians(100))
+
+
+def test_a_finger_at_rest_is_not_solved_again_and_the_hand_is_as_a_full_solve() -> None:
+    """Groups are independent: a step solves only those whose shafts moved (the emulator's physics
+    step then costs a moving finger, not the hand), and leaves every joint where a full solve of
+    every group puts it."""
+    from firmware_sim.options import SimOptions
+    from firmware_sim.server import build_bus
+
+    bus = build_bus(SimOptions(hand=HAND, step_mode=True))
+    hand = bus.hand
+    assert hand is not None and len(hand.groups) > 1
+    for s in bus.servos:
+        s.apply_write(64, b"\x01")               # torque on
+    bus.advance_to(bus.t_phys + 0.05, force=True)   # settle at rest
+    solved: list[int] = []
+    settle_group = hand._settle_group
+
+    def counting(g, *args):
+        solved.append(hand.groups.index(g))
+        return settle_group(g, *args)
+
+    hand._settle_group = counting   # type: ignore[method-assign]
+    mover = next(s for s in bus.servos if s.id == 5)   # index finger
+    mover.apply_write(116, (mover.goal + 200).to_bytes(4, "little", signed=True))
+    bus.advance_to(bus.t_phys + 0.02, force=True)
+    moved = {i for i, g in enumerate(hand.groups) if any(t.servo_id == 5 for t in g.tendons)}
+    assert solved and set(solved) == moved
+    angles = hand.joint_angles_deg()
+    hand.forget_equilibrium()
+    hand.settle(bus.servos, bus.now)
+    for name, value in hand.joint_angles_deg().items():
+        assert value == pytest.approx(angles[name], abs=1e-6), name
