@@ -39,6 +39,8 @@ DRAIN_MAX_S = 0.020        # ... or for at most this long
 MAX_INPUT = 1 << 16
 ON_TIME_SPIN_S = 0.00015   # with wire timing: wake this early for the reply that ends a transaction, then spin
 WIRE_PHYSICS_LEAD_S = 0.0008   # with wire timing: step physics only while replies are due this far ahead
+FOLLOW_UP_S = 0.0005       # after a packet with no reply (a sync write), physics waits this long for the
+                           # read that usually follows, so a step never holds that read up
 PR_SET_TIMERSLACK = 29     # prctl option (Linux): how late the kernel may fire this thread's timers
 
 _SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
@@ -175,6 +177,7 @@ class Server:
         self.last_rx = 0.0
         self.outq: list[tuple[float, bytes]] = []     # (due monotonic time, bytes), sorted
         self.line_free = 0.0     # with wire timing: when the half-duplex line is next idle (monotonic)
+        self.unanswered_at: float | None = None   # when the last packet, one with no reply, came (monotonic)
         self.running = True
         self.trace = None
         if opts.trace:
@@ -240,6 +243,9 @@ class Server:
             replies = bus.handle(item)
             if replies:
                 self._send(replies, item.raw_len)
+                self.unanswered_at = None
+            else:
+                self.unanswered_at = now
         self.inbuf = buf
 
     def _send(self, replies: list[tuple[int, bytes]], request_len: int) -> None:
@@ -325,8 +331,10 @@ class Server:
         """Serve until `running` is cleared (signal or stop command).
 
         Physics is stepped when it is due and the line is idle — right after a batch of replies,
-        while the client parses them — so it never delays a request that is waiting. A long
-        enough gap (FORCE_STEP_S) steps it regardless.
+        while the client parses them — so it never delays a request that is waiting. After a
+        packet that gets no reply (a sync write of goals) it waits FOLLOW_UP_S for the read that
+        usually comes next, which would otherwise find the step under way (measured at 1 kHz: a
+        quarter of the steps started there). A long enough gap (FORCE_STEP_S) steps it regardless.
         """
         master = self.master
         ctrl_fd = control.fileno() if control is not None else -1
@@ -339,17 +347,21 @@ class Server:
         wire = self.opts.wire_timing
         if wire:
             tighten_timer_slack()
+        hold = 0.0
         while self.running:
-            timeout = IDLE_TICK_S
+            timeout = hold or IDLE_TICK_S
+            hold = 0.0
             spin_to = 0.0
             if self.outq:
                 due = self.outq[0][0]
-                timeout = max(0.0, min(timeout, due - time.monotonic()))
-                if wire and len(self.outq) == 1 and timeout < IDLE_TICK_S:
-                    # the last bytes of a transaction: the client waits on them, so wake a little
-                    # early and hand them over at the instant the wire would finish them
-                    spin_to = due
-                    timeout = max(0.0, timeout - ON_TIME_SPIN_S)
+                until_due = max(0.0, due - time.monotonic())
+                if until_due <= timeout:
+                    timeout = until_due
+                    if wire and len(self.outq) == 1 and until_due < IDLE_TICK_S:
+                        # the last bytes of a transaction: the client waits on them, so wake a little
+                        # early and hand them over at the instant the wire would finish them
+                        spin_to = due
+                        timeout = max(0.0, until_due - ON_TIME_SPIN_S)
             try:
                 # select, not poll: poll rounds its timeout up to whole milliseconds, which would
                 # hold a reply due in 1.57 ms (wire timing) until 2 ms
@@ -369,10 +381,24 @@ class Server:
             if not clock.step_mode:
                 now = clock.now()
                 gap = now - bus.t_phys
-                if gap >= MIN_STEP_S and (gap >= FORCE_STEP_S or self._quiet_for_physics(idle)):
-                    bus.advance_to(now)
-                    if not idle.poll(0):
-                        bus.prerender()
+                if gap >= MIN_STEP_S:
+                    hold = 0.0 if wire else self._follow_up_left()   # wire timing has its own rule
+                    if gap >= FORCE_STEP_S or (not hold and self._quiet_for_physics(idle)):
+                        hold = 0.0
+                        bus.advance_to(now)
+                        if not idle.poll(0):
+                            bus.prerender()
+
+    def _follow_up_left(self) -> float:
+        """Seconds physics still waits for the read that may follow a packet with no reply (0: none)."""
+        since = self.unanswered_at
+        if since is None:
+            return 0.0
+        left = since + FOLLOW_UP_S - time.monotonic()
+        if left > 0.0:
+            return left
+        self.unanswered_at = None
+        return 0.0
 
     def _quiet_for_physics(self, idle: Any) -> bool:
         """Whether a physics step now delays nobody.

@@ -60,3 +60,34 @@ def test_physics_waits_for_the_wires_quiet_time(wire: bool) -> None:
         assert server._quiet_for_physics(idle) is True                # due far enough ahead
     finally:
         server.close()
+
+
+def test_physics_waits_for_the_read_that_follows_a_sync_write() -> None:
+    """A sync write gets no reply and the client's read usually follows at once: for FOLLOW_UP_S
+    physics does not start (a step then would hold that read up); a packet with a reply, or a
+    read that never comes, ends the wait."""
+    import time
+
+    from firmware_sim import dxl_codec as c
+    from firmware_sim.options import SimOptions
+    from firmware_sim.server import FOLLOW_UP_S, Server
+
+    server = Server(SimOptions(protocol="dynamixel", ids=[1, 2], strict_baud=False))
+    try:
+        goals = bytes((116, 0, 4, 0, 1)) + (2100).to_bytes(4, "little") + bytes((2,)) + (2000).to_bytes(4, "little")
+        read = bytes((132, 0, 4, 0, 1, 2))
+        assert server._follow_up_left() == 0.0                       # nothing came yet
+        before = time.monotonic()
+        server._on_input(c.encode_instruction(c.BROADCAST_ID, c.SYNC_WRITE, goals))
+        since = server.unanswered_at                                 # the read may be on its way
+        assert since is not None and before <= since <= time.monotonic()
+        server.unanswered_at = time.monotonic() + 60.0               # (a clock that cannot run out here)
+        assert server._follow_up_left() > 60.0
+        server._on_input(c.encode_instruction(c.BROADCAST_ID, c.SYNC_READ, read))
+        assert server.stats["replies"] == 2
+        assert server._follow_up_left() == 0.0                       # answered: physics may step
+        server._on_input(c.encode_instruction(c.BROADCAST_ID, c.SYNC_WRITE, goals))
+        time.sleep(FOLLOW_UP_S * 1.5)
+        assert server._follow_up_left() == 0.0                       # no read came: the wait is over
+    finally:
+        server.close()
