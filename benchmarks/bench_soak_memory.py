@@ -106,9 +106,9 @@ def main() -> int:
           f"{'grow MB':>8} {'2nd half':>8} {'B/error':>8}")
     for name, s in runs:
         print(row(name, s))
-    for name, s in runs:   # what any run keeps per tick for its stats: start, lateness, work (8 B each)
-        print(f"{name}: the per-tick timings of its {int(s.get('ticks', 0))} ticks take "
-              f"{3 * 8 * int(s.get('ticks', 0)) / 1e6:.1f} MB (kept for the stats' percentiles)")
+    for name, s in runs:   # the stats' timings are fixed histograms (play/quantiles.py), not per-tick arrays
+        print(f"{name}: {int(s.get('ticks', 0))} ticks; their timings are kept in fixed histograms "
+              f"(the per-tick arrays they replace would take {3 * 8 * int(s.get('ticks', 0)) / 1e6:.1f} MB)")
     lossy = runs[0][1]
     ok = lossy["growth_mb"] < TARGET_MB and lossy.get("bus_errors", 0) > 0 and lossy["exit_code"] == 0
     print(f"target (lossy: growth < {TARGET_MB:g} MB over the run, errors counted, exit 0): "

@@ -297,7 +297,7 @@ class RealtimeLoop:
         self._source = source
         if state.leave:
             return
-        slot, due = (sched.slot, sched.deadline(sched.slot)) if not times.starts else sched.next(self._idle)
+        slot, due = (sched.slot, sched.deadline(sched.slot)) if not times.ticks else sched.next(self._idle)
         prev_slot = slot - 1
         while True:
             start = clock.now()
@@ -309,8 +309,7 @@ class RealtimeLoop:
                 return   # over, or must leave now; this slot is not counted
             t, target, goals, ok = sent
             late = start - due
-            times.starts.append(start)
-            times.lateness.append(late)
+            times.started(start, late)
             if late > tolerance:
                 times.missed += 1
             presents = None
@@ -325,7 +324,7 @@ class RealtimeLoop:
                 self.safety.bus_ok()
             if self.recorder is not None:
                 self.recorder.record(t, target, goals, presents)
-            times.work.append(clock.now() - start)
+            times.work.add(clock.now() - start)
             slot, due = sched.next(self._idle, keep_next)
 
     def _send(self, source: Source, due: float, dt: float, budget: float) -> _Sent | None:
@@ -767,10 +766,10 @@ class RealtimeLoop:
 
     # -- results -----------------------------------------------------------------------------------
     def _snapshot(self) -> StatusSnapshot:
-        starts, lateness = self.times.starts, self.times.lateness
-        n = min(len(starts), 200)
-        rate = (n - 1) / (starts[-1] - starts[-n]) if n > 1 and starts[-1] > starts[-n] else 0.0
-        recent = sorted(abs(x) for x in lateness[-n:]) if n else [0.0]
+        starts, lateness = self.times.recent_starts, self.times.recent_late
+        n = len(starts)
+        rate = (n - 1) / (starts[-1] - starts[0]) if n > 1 and starts[-1] > starts[0] else 0.0
+        recent = sorted(abs(x) for x in lateness) if n else [0.0]
         jitter = recent[min(len(recent) - 1, int(0.99 * len(recent)))] * 1e6
         return StatusSnapshot(
             t=self.sched.deadline(self.sched.slot) - self.state.t_motion0, phase=self.state.phase.value,

@@ -4,12 +4,13 @@ stands and is ending (``RunState``), its counters (``RunCounters``), its tick ti
 new run starts from fresh instances; the stats JSON is computed from them (play/stats.py)."""
 from __future__ import annotations
 
-from array import array
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from controller.bus.base import ServoState
 from controller.play.phase import Phase
+from controller.play.quantiles import Histogram
 from controller.play.safety import Stop
 from controller.play.source import Feedback
 
@@ -53,14 +54,41 @@ class RunCounters:
     retry_cost_s: float = 0.0     # running mean of a retried read's time (does another fit the tick?)
 
 
+RECENT_TICKS = 200   # the window the status line's rate and jitter are taken over
+
+
 @dataclass
 class TickTimes:
-    """Per tick: when it started, how late that was, how long its work took (s); late ticks."""
+    """The tick timings in bounded memory: per tick its start, how late that was (s) and how long
+    its work took, folded into fixed histograms (play/quantiles.py) as they come; the first and
+    last start and the count exact; the last ``RECENT_TICKS`` starts and lateness for the status
+    line. A run of any length keeps the same amount."""
 
-    starts: array[float] = field(default_factory=lambda: array("d"))
-    lateness: array[float] = field(default_factory=lambda: array("d"))
-    work: array[float] = field(default_factory=lambda: array("d"))
+    ticks: int = 0
+    first_start: float = 0.0
+    last_start: float = 0.0
+    last_late: float = 0.0
     missed: int = 0
+    period: Histogram = field(default_factory=Histogram)        # start − previous start
+    period_error: Histogram = field(default_factory=Histogram)  # |lateness − previous lateness|
+    lateness: Histogram = field(default_factory=Histogram)      # max(0, start − deadline)
+    work: Histogram = field(default_factory=Histogram)          # start → end of the tick's work
+    recent_starts: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT_TICKS))
+    recent_late: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT_TICKS))
+
+    def started(self, start: float, late: float) -> None:
+        """A tick started at ``start``, ``late`` s after its deadline."""
+        if self.ticks:
+            self.period.add(start - self.last_start)
+            self.period_error.add(abs(late - self.last_late))
+        else:
+            self.first_start = start
+        self.ticks += 1
+        self.last_start = start
+        self.last_late = late
+        self.lateness.add(late)
+        self.recent_starts.append(start)
+        self.recent_late.append(late)
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""The stats JSON of a run (docs/design.md §4), computed from its timings and counters."""
+"""The stats JSON of a run (docs/design.md §4), computed from its timings (bounded histograms,
+play/quantiles.py) and counters."""
 from __future__ import annotations
 
 import math
@@ -10,31 +11,13 @@ from controller.play.run_state import RunCounters, RunState, TickTimes
 from controller.play.safety import SafetyPolicy
 
 
-def percentiles(values: Sequence[float], scale: float = 1e6) -> dict[str, float]:
-    """p50, p99, max and mean of ``values`` × ``scale``, rounded to 0.1 (nearest-rank percentiles)."""
-    if len(values) == 0:
-        return {"p50": 0.0, "p99": 0.0, "max": 0.0, "mean": 0.0}
-    ordered = sorted(values)
-    n = len(ordered)
-
-    def pick(q: float) -> float:
-        return ordered[min(n - 1, max(0, math.ceil(q * n) - 1))] * scale
-
-    return {"p50": round(pick(0.50), 1), "p99": round(pick(0.99), 1), "max": round(ordered[-1] * scale, 1),
-            "mean": round(sum(ordered) / n * scale, 1)}
-
-
 def run_stats(config: LoopConfig, times: TickTimes, counts: RunCounters, state: RunState, *,
               skipped: int, end_slot: int, slew_limited: int, safety: SafetyPolicy,
               notes: Sequence[str]) -> dict[str, Any]:
     """The stats JSON; ``skipped``: slots the schedule skipped, ``end_slot``: its last slot."""
-    starts = times.starts
-    n = len(starts)
+    n = times.ticks
     period = config.period_s
-    intervals = [starts[i] - starts[i - 1] for i in range(1, n)]
-    late = times.lateness
-    errors = [abs(late[i] - late[i - 1]) for i in range(1, n)]
-    elapsed = starts[-1] - starts[0] if n > 1 else 0.0
+    elapsed = times.last_start - times.first_start if n > 1 else 0.0
     achieved = (n - 1) / elapsed if elapsed > 0 else 0.0
     missed = times.missed + skipped
     scheduled = n + skipped
@@ -46,10 +29,10 @@ def run_stats(config: LoopConfig, times: TickTimes, counts: RunCounters, state: 
         "missed_deadlines": missed,
         "deadlines_met_fraction": round(1.0 - missed / scheduled, 6) if scheduled else 1.0,
         "skipped_ticks": skipped,
-        "period_us": percentiles(intervals),
-        "period_error_us": percentiles(errors),
-        "lateness_us": percentiles([max(0.0, x) for x in late]),
-        "tick_work_us": percentiles(times.work),
+        "period_us": times.period.summary(),
+        "period_error_us": times.period_error.summary(),
+        "lateness_us": times.lateness.summary(),
+        "tick_work_us": times.work.summary(),
         "bus_errors": counts.bus_errors,
         "bus_retries": counts.bus_retries,
         "failed_ticks": counts.failed_ticks,

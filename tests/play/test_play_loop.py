@@ -105,7 +105,7 @@ def test_a_slow_read_on_an_on_time_tick_costs_no_slot():
     assert reads["n"] > 25
     assert stats["skipped_ticks"] == 0
     assert stats["missed_deadlines"] >= 2 * (reads["n"] // 5)     # the two slots after each slow read
-    assert max(loop.times.lateness) < 2 * 0.01
+    assert loop.times.lateness.max < 2 * 0.01 * 1e6   # µs
 
 
 def test_a_loop_that_is_behind_still_skips_rather_than_bursts():
@@ -118,7 +118,7 @@ def test_a_loop_that_is_behind_still_skips_rather_than_bursts():
     loop, _, _ = make_loop(bus, clock=clock)
     result = loop.run(ListSource(flex, 1.0))
     assert result.stats["skipped_ticks"] > 10
-    assert max(loop.times.lateness) < 0.01
+    assert loop.times.lateness.max < 0.01 * 1e6   # µs
 
 
 # -- phases -------------------------------------------------------------------------------------------
