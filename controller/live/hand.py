@@ -2,25 +2,26 @@
 ``handctl serve`` elsewhere (``Hand.connect``). Both are context managers."""
 from __future__ import annotations
 
-import contextlib
 import os
-from collections.abc import Callable, Mapping
-from types import TracebackType
 from typing import TYPE_CHECKING, Any
+
+from controller.live.api import LiveHand, Motionish, StateCallback
 
 if TYPE_CHECKING:
     from controller.live.local import LocalHand
     from controller.live.remote import RemoteHand
-    from controller.live.state import HandState
 
-StateCallback = Callable[["HandState"], None]
-Motionish = Any          # a gesture/sequence file path, a library name, or a loaded Motion
+__all__ = ["Hand", "LiveHand", "Motionish", "StateCallback"]
 
 
-class Hand:
-    """What every live hand does; see docs/live.md. Commands return at once (``play`` waits if asked)."""
+class Hand(LiveHand):
+    """What every live hand does (``LiveHand``, controller/live/api.py; see docs/live.md), and where
+    one comes from: ``Hand.open`` (the loop here) or ``Hand.connect`` (a serve elsewhere). Every
+    ``LiveHand`` counts as a ``Hand`` (``isinstance``), the local and the remote one included."""
 
-    channels: tuple[str, ...]
+    @classmethod
+    def __subclasshook__(cls, sub: type) -> bool:
+        return True if cls is Hand and issubclass(sub, LiveHand) else NotImplemented
 
     @staticmethod
     def open(hand: str | os.PathLike[str] | None = None, port: str | None = None, protocol: str | None = None,
@@ -55,44 +56,3 @@ class Hand:
 
         return RemoteHand.connect(endpoint, name, timeout_s, stale_s=stale_s, user=user, password=password,
                                   tls_ca=tls_ca, tls_cert=tls_cert, tls_key=tls_key, zenoh_config=zenoh_config)
-
-    # -- the API -----------------------------------------------------------------------------------
-    def set_pose(self, joints: Mapping[str, float], duration: float | None = None) -> int:
-        """Command joint angles (deg) for some channels; the others keep theirs. Returns its seq."""
-        raise NotImplementedError
-
-    def set_u(self, u: Mapping[str, float]) -> int:
-        """Command contractions u (0..1) for some channels; the others keep theirs."""
-        raise NotImplementedError
-
-    def play(self, motion: Motionish, wait: bool = True) -> int:
-        """Play a gesture or sequence (a path, a library name, or a Motion) from where the hand is."""
-        raise NotImplementedError
-
-    def stop(self) -> int:
-        """End a motion or transition where it is; the hand holds that posture."""
-        raise NotImplementedError
-
-    def state(self) -> HandState:
-        raise NotImplementedError
-
-    def on_state(self, callback: StateCallback) -> None:
-        """Call ``callback(state)`` for every feedback sample (in a helper thread)."""
-        raise NotImplementedError
-
-    def info(self) -> dict[str, Any]:
-        raise NotImplementedError
-
-    def close(self) -> None:
-        """Ramp to rest, torque off (local); release the hand (remote)."""
-        raise NotImplementedError
-
-    def __enter__(self) -> Hand:
-        return self
-
-    def __exit__(self, kind: type[BaseException] | None, err: BaseException | None, tb: TracebackType | None) -> None:
-        if err is None:
-            self.close()
-            return
-        with contextlib.suppress(Exception):   # the exception in flight is the one to see
-            self.close()

@@ -26,7 +26,7 @@ from controller import __version__
 from controller.bus.base import Bus
 from controller.errors import BusFault
 from controller.live import checks
-from controller.live.hand import Hand, Motionish, StateCallback
+from controller.live.api import LiveHand, Motionish, StateCallback
 from controller.live.rt import helper_priority
 from controller.live.signals import GUARD, stop_signals_blocked
 from controller.live.source import LiveSource
@@ -37,7 +37,7 @@ STARTUP_WAIT_S = 5.0     # open() waits this long at most for the loop's first r
 _DONE = object()
 
 
-class LocalHand(Hand):
+class LocalHand(LiveHand):
     """See the module docstring; made by ``Hand.open``."""
 
     def __init__(self, setup: Any, stack: contextlib.ExitStack, bus: Bus, what: str, config: LoopConfig,

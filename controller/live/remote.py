@@ -29,7 +29,7 @@ from typing import Any
 
 from controller.errors import BusFault
 from controller.live import checks, wire
-from controller.live.hand import Hand, Motionish, StateCallback
+from controller.live.api import LiveHand, Motionish, StateCallback
 from controller.live.net import open_session, zenoh_module
 from controller.live.security import Security, check
 from controller.live.state import HandState
@@ -40,7 +40,7 @@ STALE_MIN_S = 1.0     # the default stale_s: this, or three state periods if lon
 _labels = itertools.count(1)
 
 
-class RemoteHand(Hand):
+class RemoteHand(LiveHand):
     """See the module docstring."""
 
     def __init__(self, session: Any, name: str, info: dict[str, Any], endpoint: str = "",

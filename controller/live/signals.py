@@ -29,7 +29,7 @@ from collections.abc import Callable, Iterator
 from types import FrameType
 from typing import Any, Protocol
 
-from controller.play.ending import ENDING_OF, STOP_SIGNALS
+from controller.play.end_reason import ENDING_OF, STOP_SIGNALS
 
 Handler = Callable[[int, FrameType | None], Any] | int | None
 CUT_POLL_S = 0.02       # the ending thread looks for a further signal this often while hands ramp

@@ -1,5 +1,6 @@
-"""How a run on a hand ends: one enum of endings, their exit codes, and the signal handling that
-`play`, `pose`, `session` and `calibrate` share (docs/play.md, "Endings").
+"""How a run on a hand ends: the signal handling that `play`, `pose`, `session` and `calibrate`
+share (docs/play.md, "Endings"); the endings themselves and their exit codes are data below it
+(controller/play/end_reason.py, re-exported here).
 
 ``signal_endings()`` installs handlers for SIGINT, SIGTERM, SIGHUP and SIGQUIT for the whole command
 and restores the old ones after. A signal is never lost and never kills the process: while a
@@ -22,65 +23,16 @@ from enum import Enum
 from types import FrameType
 from typing import TYPE_CHECKING, Any, TextIO
 
-from controller.errors import EXIT_BUS_FAULT, EXIT_INVALID, EXIT_OK, BusFault
+from controller.errors import BusFault
+from controller.play.end_reason import ENDING_OF, EXIT_CODES, SIGNAL_OF, STOP_SIGNALS, Ending
+
+__all__ = ["ENDING_OF", "EXIT_CODES", "SIGNAL_OF", "STOP_SIGNALS", "Ending", "RunOutcome", "SignalEndings",
+           "Stopped", "before_motion", "critical", "is_vanished", "run_command", "run_loop", "signal_endings"]
 
 if TYPE_CHECKING:
     from controller.play.loop import RealtimeLoop
     from controller.play.loop_config import LoopResult
     from controller.play.source import Source
-
-
-class Ending(str, Enum):
-    """Every way a run ends. The value is the word the summary line and the stats JSON use."""
-
-    FINISHED = "finished"          # the motion (or session) is over
-    STOPPED = "stopped"            # asked to stop: a session's 'q', ``request_stop``
-    INTERRUPTED = "interrupted"    # SIGINT (Ctrl-C)
-    TERMINATED = "terminated"      # SIGTERM
-    HUNG_UP = "hung_up"            # SIGHUP: the terminal closed, the ssh connection dropped
-    QUIT = "quit"                  # SIGQUIT (Ctrl-\)
-    FAULT = "fault"                # a bus or servo fault stopped the hand
-    VANISHED = "vanished"          # the port itself went away (adapter unplugged)
-    ERROR = "error"                # an unexpected exception (a bug): the hand is made safe first
-
-    @property
-    def exit_code(self) -> int:
-        return EXIT_CODES[self]
-
-    @property
-    def by_signal(self) -> bool:
-        return self in SIGNAL_OF.values()
-
-    @classmethod
-    def of(cls, reason: str) -> Ending:
-        """The ending a loop's ``stop_reason`` names (an unknown word is an error ending)."""
-        try:
-            return cls(reason)
-        except ValueError:
-            return cls.ERROR
-
-
-EXIT_CODES: dict[Ending, int] = {
-    Ending.FINISHED: EXIT_OK,
-    Ending.STOPPED: EXIT_OK,
-    Ending.INTERRUPTED: 128 + signal.SIGINT,     # 130
-    Ending.TERMINATED: 128 + signal.SIGTERM,     # 143
-    Ending.HUNG_UP: 128 + signal.SIGHUP,         # 129
-    Ending.QUIT: 128 + signal.SIGQUIT,           # 131
-    Ending.FAULT: EXIT_BUS_FAULT,
-    Ending.VANISHED: EXIT_BUS_FAULT,
-    Ending.ERROR: EXIT_INVALID,
-}
-
-# The signals that end a run, and the ending each one means.
-SIGNAL_OF: dict[Ending, signal.Signals] = {
-    Ending.INTERRUPTED: signal.SIGINT,
-    Ending.TERMINATED: signal.SIGTERM,
-    Ending.HUNG_UP: signal.SIGHUP,
-    Ending.QUIT: signal.SIGQUIT,
-}
-ENDING_OF: dict[int, Ending] = {int(sig): ending for ending, sig in SIGNAL_OF.items()}
-STOP_SIGNALS: frozenset[int] = frozenset(ENDING_OF)
 
 
 class Stopped(BaseException):

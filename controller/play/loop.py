@@ -30,7 +30,7 @@ from controller.config.safety import SafetyConfig
 from controller.errors import BusFault
 from controller.play.ahead import PrepareAhead, Prepared, SampleResult
 from controller.play.clock import Clock, RealClock, VirtualClock
-from controller.play.ending import Ending
+from controller.play.end_reason import Ending
 from controller.play.guard import LimitGuard, LimitViolation
 from controller.play.loop_config import EXIT_CODES, LoopConfig, LoopResult
 from controller.play.phase import Phase

@@ -5,9 +5,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from controller.bus.base import StateField
-from controller.play.ending import Ending
+from controller.play.end_reason import Ending
 
-EXIT_CODES = {e.value: e.exit_code for e in Ending}   # stop_reason -> exit code (controller/play/ending.py)
+EXIT_CODES = {e.value: e.exit_code for e in Ending}   # stop_reason -> exit code (controller/play/end_reason.py)
 
 
 @dataclass

@@ -24,7 +24,7 @@ _LOG_BINS = math.ceil(math.log(_TOP_US / _LINEAR_TOP_US) / _LOG_RATIO) + 1
 class Histogram:
     """Non-negative durations (s), counted in fixed bins; percentiles in µs (see the module doc)."""
 
-    __slots__ = ("_bins", "count", "total", "max")
+    __slots__ = ("_bins", "count", "max", "total")
 
     def __init__(self) -> None:
         self._bins = array("q", bytes(8 * (_LINEAR_BINS + _LOG_BINS)))

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from types import FrameType
 from typing import Any
 
-from controller.play.ending import ENDING_OF
+from controller.play.end_reason import ENDING_OF
 
 SignalHandler = Callable[[int, FrameType | None], Any] | int | None
 

@@ -33,47 +33,30 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 
 from controller.errors import UserError
 from controller.formats import safe_write, yamlio
-from controller.formats.bounds import RATIO_RAD_PER_DEG, SERVO_TICKS, TRAVEL_TURNS
+from controller.formats.bounds import RATIO_RAD_PER_DEG, TRAVEL_TURNS
 from controller.formats.fields import Fields
 from controller.formats.safe_write import Overwrite
+from controller.transmission import lerobot_calibration
+from controller.transmission.calibration_types import (
+    HOMING_BOUND,
+    TICK_BOUND,
+    Calibration,
+    LeRobotFields,
+    ServoCalibration,
+)
+
+__all__ = ["FORMAT_VERSION", "HOMING_BOUND", "TICK_BOUND", "Calibration", "LeRobotFields", "ServoCalibration",
+           "format_calibration", "linear_entry", "load_calibration", "parse_calibration", "save_calibration",
+           "ticks_within", "travel_problem"]
 
 FORMAT_VERSION = 1
-TICK_BOUND = int(SERVO_TICKS.hi)    # the widest Goal Position of any servo handctl drives
 _TOP_FIELDS = ("format", "method", "hand", "servos")
 _SERVO_FIELDS = ("zero_ticks", "min_ticks", "max_ticks")
 _OPTIONAL_FIELDS = ("ratio_rad_per_deg", "min_rad", "lerobot")
 _LEROBOT_FIELDS = ("drive_mode", "homing_offset")
-HOMING_BOUND = 1_044_479     # the widest Homing Offset of any servo (a Dynamixel X: ±255 turns)
-
-
-@dataclass(frozen=True)
-class LeRobotFields:
-    """What a LeRobot calibration keeps for a servo beyond its limits (docs/hands.md "LeRobot")."""
-
-    drive_mode: int      # 1: LeRobot's normalised value runs from range_max down to range_min
-    homing_offset: int   # LeRobot's Homing_Offset, which it writes into the servo: ticks are in that frame
-
-
-@dataclass(frozen=True)
-class ServoCalibration:
-    zero_ticks: int   # present position with the hand open (every joint the tendon crosses at 0°)
-    min_ticks: int    # lowest tick the controller may ever command
-    max_ticks: int    # highest tick the controller may ever command
-    ratio_rad_per_deg: float | None = None   # linear servos: measured motor rad per joint degree
-    min_rad: float | None = None             # linear servos: the measured lower limit, motor radians, exact
-    lerobot: LeRobotFields | None = None     # read from (or for) a LeRobot calibration
-
-    def check(self) -> str | None:
-        """Why this entry is unusable, or None."""
-        if self.min_ticks >= self.max_ticks:
-            return f"min_ticks ({self.min_ticks}) must be below max_ticks ({self.max_ticks})"
-        if not self.min_ticks <= self.zero_ticks <= self.max_ticks:
-            return f"zero_ticks ({self.zero_ticks}) must lie within min_ticks..max_ticks ({self.min_ticks}..{self.max_ticks})"
-        return None
 
 
 def travel_problem(cal: ServoCalibration, ticks_per_rev: float) -> str | None:
@@ -85,15 +68,6 @@ def travel_problem(cal: ServoCalibration, ticks_per_rev: float) -> str | None:
         return None
     return (f"min_ticks..max_ticks ({cal.min_ticks}..{cal.max_ticks}) are {turns:.3g} turns apart; expected at "
             f"most {TRAVEL_TURNS.hi:g} turns ({TRAVEL_TURNS.hi * ticks_per_rev:g} ticks) between a servo's limits")
-
-
-@dataclass
-class Calibration:
-    servos: dict[int, ServoCalibration]
-    method: str = "nominal"
-    hand: str | None = None
-    source: str | None = None
-    lines: dict[int, int] = field(default_factory=dict)  # servo id -> line in the file, for messages
 
 
 def ticks_within(lo_rad: float, hi_rad: float, scale: float) -> tuple[int, int]:
@@ -165,8 +139,6 @@ def load_calibration(path: str | os.PathLike[str], expected_ids: Sequence[int] |
     """A calibration file: handctl's YAML, or a LeRobot calibration (JSON), told apart by content."""
     name = os.fspath(path)
     data = yamlio.load_file(name)
-    from controller.transmission import lerobot_calibration  # it builds on this module's types
-
     if lerobot_calibration.is_lerobot(data):
         return lerobot_calibration.to_calibration(lerobot_calibration.parse_lerobot(data, name), expected_ids)
     return parse_calibration(data, name, expected_ids)

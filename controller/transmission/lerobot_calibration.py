@@ -27,7 +27,7 @@ from typing import Any
 
 from controller.errors import UserError
 from controller.formats.fields import Fields
-from controller.transmission.calibration_file import (
+from controller.transmission.calibration_types import (
     HOMING_BOUND,
     TICK_BOUND,
     Calibration,

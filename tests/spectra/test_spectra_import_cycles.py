@@ -1,4 +1,5 @@
-"""No import cycles between the modules of controller/motion (in the style of tests/test_layers.py).
+"""No import cycles between the modules of any package of controller/, nor across the whole of
+controller/ (in the style of tests/test_layers.py; issue 28: 0 circles inside controller/).
 
 Every import counts: at the top, inside a function (a lazy import), under ``TYPE_CHECKING``, relative
 or absolute. A lazy import hides a cycle from Python at load time but not from the design: two
@@ -12,7 +13,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-CHECKED = ("motion",)      # the packages of controller/ that must have no cycles
+# every package of controller/ must have no cycles inside it
+CHECKED = tuple(sorted(p.parent.name for p in (ROOT / "controller").glob("*/__init__.py")))
 
 
 def _module_name(path: Path, root: Path) -> str:
@@ -36,17 +38,24 @@ def _imported(node: ast.Import | ast.ImportFrom, here: str, is_package: bool) ->
 
 
 def import_graph(package: str, root: Path = ROOT) -> dict[str, dict[str, int]]:
-    """``module → {module it imports: first line}`` among the modules of ``controller/<package>``."""
-    files = sorted((root / "controller" / package).rglob("*.py"))
+    """``module → {module it imports: first line}`` among the modules of ``controller/<package>``
+    (``package`` "": all of controller/). A module's own parent packages are no edge (Python loads
+    them for any import of it), nor is ``pkg`` in ``from pkg import submodule`` (that names the
+    submodule)."""
+    files = sorted((root / "controller" / package).rglob("*.py") if package else (root / "controller").rglob("*.py"))
     names = {_module_name(p, root): p for p in files}
     graph: dict[str, dict[str, int]] = {name: {} for name in names}
     for name, path in names.items():
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        parents = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)}
         for node in ast.walk(tree):
             if not isinstance(node, (ast.Import, ast.ImportFrom)):
                 continue
-            for target in _imported(node, name, path.name == "__init__.py"):
-                if target in names and target != name and target != f"controller.{package}":
+            targets = _imported(node, name, path.name == "__init__.py")
+            if isinstance(node, ast.ImportFrom) and all(t in names for t in targets[1:]) and len(targets) > 1:
+                targets = targets[1:]     # ``from pkg import a, b``: the submodules a and b, not pkg
+            for target in targets:
+                if target in names and target != name and target not in parents:
                     graph[name][target] = min(graph[name].get(target, node.lineno), node.lineno)
     return graph
 
@@ -117,6 +126,11 @@ def _closed_path(group: list[str], graph: dict[str, dict[str, int]]) -> list[str
 @pytest.mark.parametrize("package", CHECKED)
 def test_no_import_cycles_inside_the_package(package: str) -> None:
     assert cycles(package) == []
+
+
+def test_no_import_cycles_across_controller() -> None:
+    """Between packages too: ``a.x`` → ``b.y`` → ``a.z`` → ``a.x`` is a cycle of controller/."""
+    assert cycles("") == []
 
 
 def test_the_check_finds_a_cycle_through_lazy_and_type_checking_imports(tmp_path: Path) -> None:
