@@ -51,7 +51,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--speed", type=float, default=1.0,
                    help=f"time scale (2 = twice as fast; default 1; {SPEED_MIN:g} to {SPEED_MAX:g})")
     p.add_argument("--loop", type=int, metavar="N", help="play N times (0 = until stopped; default: the file's repeat)")
-    p.add_argument("--record", metavar="FILE.csv", help="write every tick: render columns, servo goals and presents")
+    p.add_argument("--record", metavar="FILE.csv", help="write every tick: render columns, servo goals and presents "
+                   "(.npz or .parquet by the suffix: the same columns, binary)")
     p.add_argument("--stats", metavar="FILE.json", help="write timing and error statistics")
     p.add_argument("--force", action="store_true", help="replace --record/--stats files that exist (refused otherwise)")
     p.add_argument("--dry-run", action="store_true", help="send nothing; print the goals that would be sent")

@@ -81,7 +81,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--rt", action="store_true",
                    help="ask for realtime priority and CPU pinning for the loop (noted if refused)")
     p.add_argument("--cpu", type=int, help="with --rt: the CPU to pin the loop to (default: the last one)")
-    p.add_argument("--record", metavar="FILE.csv", help="write every tick, as play --record")
+    p.add_argument("--record", metavar="FILE.csv", help="write every tick, as play --record (.csv, .npz, .parquet)")
     p.add_argument("--stats", metavar="FILE.json", help="write the loop's timing and error statistics at the end")
     p.add_argument("--force", action="store_true", help="replace --record/--stats files that exist")
     p.add_argument("--sim-faults", metavar="SPEC", help="built-in emulator only: inject faults (docs/firmware_sim.md)")

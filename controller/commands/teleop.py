@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", type=int, help="baud rate (default: the hand's bus)")
     p.add_argument("--calibration", help="calibration file (default: the one the hand config names)")
     p.add_argument("--rate", type=float, help="loop rate in Hz (default: the hand's bus.rate_hz)")
-    p.add_argument("--record", metavar="FILE.csv", help="write every tick (the CSV `handctl fit` reads)")
+    p.add_argument("--record", metavar="FILE.csv", help="write every tick (what `handctl fit` reads; .npz/.parquet by suffix)")
     p.add_argument("--force", action="store_true", help="replace --record if it exists (refused otherwise)")
     p.add_argument("--duration", type=float, metavar="S", help="with --camera: stop after S seconds (else Ctrl-C)")
     p.add_argument("--rt", action="store_true", help="ask for realtime priority and CPU pinning (noted if refused)")

@@ -90,6 +90,11 @@ class LiveSource:
         self.hand = hand
         self.constraints = hand.constraints
         self.max_speed_dps = [float(v) for v in hand.max_speed_dps]
+        # the tick path's generated code now, not at the 64th tick of the run (as MotionSource)
+        for part in (getattr(hand, "kinematics", None), self.constraints):
+            prepare = getattr(part, "prepare_tick", None)
+            if prepare is not None:
+                prepare()
         self._lock = threading.Lock()
         first = self.constrain(start)
         self._program = _Program([Hold(first)], 0, threading.Event())

@@ -45,6 +45,10 @@ class Pipeline:
         if tick is None and self.constraints is not None:
             tick = self.constraints.apply_tick
         self._feasible_tick = tick
+        # the tick path's generated code now, not at the 64th frame of the run (as MotionSource)
+        prepare = getattr(self.pose if self.pose is not None else self.constraints, "prepare_tick", None)
+        if prepare is not None:
+            prepare()
         self.last_valid_t: float | None = None
         self.rejected = 0            # frames dropped for a low score
         self.dropouts = 0            # frames without a hand

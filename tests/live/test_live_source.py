@@ -53,3 +53,12 @@ def test_every_read_reaches_on_feedback_with_the_goals_of_its_tick():
     for fb in feedback:
         assert dict(fb.goals) in bus.writes
         assert fb.positions == dict(fb.goals)              # the fake servos reach each goal at once
+
+
+def test_the_live_source_writes_the_tick_code_at_start_not_at_the_64th_tick():
+    setup = load_play_setup(HAND)
+    hand = setup.hand
+    assert not hand.constraints._prepared
+    LiveSource(hand, list(setup.safety.rest_pose))
+    assert hand.constraints._prepared or hand.constraints._drags    # a hand with drags keeps the loop path
+    assert hand.kinematics._theta_tick != hand.kinematics._first_theta_tick

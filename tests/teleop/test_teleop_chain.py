@@ -283,3 +283,11 @@ def test_the_status_line_shows_latency_filter_delay_and_frames() -> None:
     status.show(1.0, StatusSnapshot(1.0, "run", 100.0, 100.0, 50.0, 0, 0, 0.1, 40.0))
     line = stream.getvalue()
     assert line.startswith("\rrun ") and "frame→wire p50 6.0 ms" in line and "filter 50 ms" in line
+
+
+def test_the_teleop_pipeline_writes_the_tick_code_at_start_not_at_the_64th_frame():
+    hand = load_hand(ROOT / "configs" / "hand.yaml")
+    assert not hand.constraints._prepared
+    Pipeline(hand, load_retarget(hand))
+    assert hand.constraints._prepared
+    assert hand.kinematics._theta_tick != hand.kinematics._first_theta_tick
