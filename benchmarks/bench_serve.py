@@ -99,11 +99,13 @@ def latency(rates: list[float], n: int, state_hz: float, rt: bool) -> None:
 
     print(f"command -> first state showing it, --state-hz {state_hz:g} (target p99 <= "
           f"{1e3 / state_hz + 3:.1f} ms){'; --rt, and the emulator and this client at SCHED_FIFO' if rt else ''}")
-    print(f"{'rate':>6} {'path':>7} {'n':>4} {'p50 ms':>7} {'p90 ms':>7} {'p99 ms':>7} {'max ms':>7} {'p99 ok':>6}")
+    print(f"{'rate':>6} {'path':>7} {'loop Hz':>7} {'n':>4} {'p50 ms':>7} {'p90 ms':>7} {'p99 ms':>7} {'max ms':>7} "
+          f"{'p99 ok':>6}")
     for rate in rates:
         for path in ("local", "remote"):
             if path == "local":
                 with Hand.open(rate_hz=rate, rt=rt) as hand:
+                    loop_hz = float(hand.info().get("rate_hz", rate))
                     lat = drive(hand, n)
             else:
                 with tempfile.TemporaryDirectory() as tmp, Emulator(protocol="dynamixel", hand=HAND) as emu:
@@ -114,13 +116,14 @@ def latency(rates: list[float], n: int, state_hz: float, rt: bool) -> None:
                             Hand.connect(served.endpoint, name="h1", timeout_s=30) as hand:
                         if rt:
                             _realtime(os.getpid(), 40)
+                        loop_hz = float(hand.info().get("rate_hz", rate))   # serve may raise it (--state-hz)
                         try:
                             lat = drive(hand, n)
                         finally:
                             if rt:
                                 _normal(os.getpid())
             ok = pct(lat, 0.99) <= 1e3 / state_hz + 3
-            print(f"{rate:>6g} {path:>7} {len(lat):>4} {pct(lat, 0.5):>7.2f} {pct(lat, 0.9):>7.2f} "
+            print(f"{rate:>6g} {path:>7} {loop_hz:>7g} {len(lat):>4} {pct(lat, 0.5):>7.2f} {pct(lat, 0.9):>7.2f} "
                   f"{pct(lat, 0.99):>7.2f} {max(lat) * 1e3:>7.2f} {'yes' if ok else 'NO':>6}", flush=True)
 
 

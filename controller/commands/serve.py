@@ -201,7 +201,8 @@ def _run_hand(args: argparse.Namespace, options: Any, session: Any, endings: Any
     hand = HandProcess({"hand": args.hand, "port": args.port, "protocol": args.protocol, "rate_hz": args.rate,
                         "calibration": args.calibration, "feedback_every": args.feedback_every,
                         "record": args.record, "force": args.force,
-                        "sim_faults": args.sim_faults, "rt": args.rt, "cpu": args.cpu}, options.state_hz)
+                        "sim_faults": args.sim_faults, "rt": args.rt, "cpu": args.cpu,
+                        "min_reads_hz": options.state_hz}, options.state_hz)
     view = _open_view(args, hand)     # before the hand starts: a bad --view-port moves nothing
     try:
         hand.start()    # with --rt this process then runs below the loop, off its CPU (HandProcess.start)

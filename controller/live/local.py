@@ -37,6 +37,17 @@ STARTUP_WAIT_S = 5.0     # open() waits this long at most for the loop's first r
 _DONE = object()
 
 
+def reads_rate(rate_hz: float, feedback_every: int, min_reads_hz: float | None) -> tuple[float, str]:
+    """The loop's rate for reads at ``min_reads_hz`` at least (a state is a read: a loop that reads
+    less often cannot publish that often), and the one line that says so when it had to rise."""
+    if min_reads_hz is None or rate_hz / feedback_every >= min_reads_hz:
+        return rate_hz, ""
+    raised = min(10_000.0, min_reads_hz * feedback_every)
+    every = f"every {feedback_every} ticks" if feedback_every > 1 else "every tick"
+    return raised, (f"loop at {raised:g} Hz, not {rate_hz:g}: a state is a read ({every}), and --state-hz "
+                    f"{min_reads_hz:g} needs {min_reads_hz:g} reads a second")
+
+
 class LocalHand(LiveHand):
     """See the module docstring; made by ``Hand.open``."""
 
@@ -64,6 +75,7 @@ class LocalHand(LiveHand):
         self._callbacks: list[StateCallback] = []
         self._callback_errors: set[str] = set()
         self._latest: HandState | None = None
+        self.rate_rule = ""                # why the loop runs at its rate, when not as asked (serve)
         self._thread = threading.Thread(target=self._run, name="handctl-loop", daemon=True)
         self._dispatcher = threading.Thread(target=self._dispatch, name="handctl-state", daemon=True)
 
@@ -73,10 +85,12 @@ class LocalHand(LiveHand):
               rate_hz: float | None = None, calibration: str | os.PathLike[str] | None = None, *,
               baud: int | None = None, feedback_every: int | None = None, record: str | os.PathLike[str] | None = None,
               force: bool = False, sim_faults: str | None = None, rt: bool = False, cpu: int | None = None,
-              wrap_bus: Callable[[Bus], Bus] | None = None) -> LocalHand:
+              wrap_bus: Callable[[Bus], Bus] | None = None, min_reads_hz: float | None = None) -> LocalHand:
         """Load the hand, open the bus (or start the emulator), start the loop; see ``Hand.open``.
         ``rt``/``cpu``: SCHED_FIFO and CPU pinning for the loop's thread, as ``play --rt`` (noted if
-        refused). ``wrap_bus`` puts an instrument between the loop and the bus (benchmarks)."""
+        refused). ``wrap_bus`` puts an instrument between the loop and the bus (benchmarks).
+        ``min_reads_hz`` (serve's ``--state-hz``): the loop runs fast enough to read that often
+        (``reads_rate``), said in ``info()["rate_rule"]``."""
         from controller.play.config import load_play_setup
         from controller.play.recorder import Recorder
         from controller.play.target import target_bus
@@ -87,9 +101,9 @@ class LocalHand(LiveHand):
             if not 0 < rate <= 10_000:
                 raise ValueError(f"rate_hz: {rate:g} is out of range (expected 0 < rate_hz <= 10000)")
         setup = load_play_setup(hand, calibration)
-        config = LoopConfig(rate_hz=float(rate_hz or setup.bus.rate_hz),
-                            feedback_every=feedback_every or setup.bus.feedback_every, handle_signals=False,
-                            rt=rt, cpu=cpu)
+        every = feedback_every or setup.bus.feedback_every
+        rate, rule = reads_rate(float(rate_hz or setup.bus.rate_hz), every, min_reads_hz)
+        config = LoopConfig(rate_hz=rate, feedback_every=every, handle_signals=False, rt=rt, cpu=cpu)
         stack = contextlib.ExitStack()
         try:
             bus, what = stack.enter_context(target_bus(setup.hand, setup.mapping, port, protocol, baud,
@@ -101,6 +115,7 @@ class LocalHand(LiveHand):
                 recorder = Recorder(record, setup.mapping.ids, setup.hand.kinematics.u_from_theta_tick, force)
                 stack.callback(recorder.close)
             self = cls(setup, stack, bus, what, config, recorder)
+            self.rate_rule = rule
         except BaseException:
             stack.close()
             raise
@@ -142,7 +157,7 @@ class LocalHand(LiveHand):
 
     def _feedback(self, fb: Feedback) -> None:
         """Loop thread: hand the read to the state thread (a queue put, nothing else)."""
-        self._queue.put((fb, self.source.commanded_at(fb.t), self.source.applied_seq, self.source.applied_t))
+        self._queue.put((fb, *self.source.sampled_at(fb.t)))
 
     # -- the state thread ---------------------------------------------------------------------------
     def _dispatch(self) -> None:
@@ -287,7 +302,7 @@ class LocalHand(LiveHand):
             "servos": [{"id": sid, "min_ticks": lo, "max_ticks": hi}
                        for sid, lo, hi in zip(mapping.ids, mapping.min_ticks, mapping.max_ticks, strict=True)],
             "rate_hz": self.config.rate_hz, "version": __version__, "hand": str(self.model.source),
-            "bus": self.what,
+            "bus": self.what, "rate_rule": self.rate_rule,
         }
 
     # -- the end --------------------------------------------------------------------------------------

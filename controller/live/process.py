@@ -119,8 +119,10 @@ class HandProcess:
         self.rate_hz = float(self._info.get("rate_hz", 0.0))
         if self.rate_hz > 0:
             self.forward_gap_s = max(MIN_FORWARD_GAP_S, 0.25 / self.rate_hz)
+        if self._info.get("rate_rule"):
+            self.notes.append(str(self._info["rate_rule"]))
         if self._options.get("rt"):
-            self.notes = serving_priority(LoopConfig().rt_priority, self._options.get("cpu"))
+            self.notes += serving_priority(LoopConfig().rt_priority, self._options.get("cpu"))
         else:
             serving_niceness(SERVING_NICE)
         self._reader.start()

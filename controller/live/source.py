@@ -105,7 +105,8 @@ class LiveSource:
         self._seq = 0
         self.applied_seq = 0                    # seq of the program the loop samples now
         self.applied_t: float | None = None     # loop time it began
-        self._emitted: deque[tuple[float, list[float]]] = deque(maxlen=8)
+        # per sample: loop time, posture, and the seq and start time of the program it came from
+        self._emitted: deque[tuple[float, list[float], int, float | None]] = deque(maxlen=8)
         self.on_applied: Callable[[int, float], None] | None = None
 
     # -- what the loop calls (its own thread) --------------------------------------------------
@@ -132,16 +133,23 @@ class LiveSource:
             theta = self._last
             program.done.set()
         self._last = theta
-        self._emitted.append((t, theta))
+        self._emitted.append((t, theta, self.applied_seq, self.applied_t))
         return theta
 
     def commanded_at(self, t: float) -> list[float]:
         """The posture sampled for loop time ``t`` (the latest one before it if none was)."""
-        best = self._last
-        for ts, theta in reversed(self._emitted):
+        return self.sampled_at(t)[0]
+
+    def sampled_at(self, t: float) -> tuple[list[float], int, float | None]:
+        """What the sample for loop time ``t`` was (the latest one before it if none was): its
+        posture, and the seq and start time of its program. A state built from the read of the tick
+        that sent it thus carries the seq of what that tick wrote — not of a later slot's sample
+        already taken ahead."""
+        best = (self._last, self.applied_seq, self.applied_t)
+        for ts, theta, seq, t0 in reversed(self._emitted):
             if ts <= t + 1e-9:
-                return theta
-            best = theta
+                return theta, seq, t0
+            best = (theta, seq, t0)
         return best
 
     # -- commands (the callers' threads) --------------------------------------------------------

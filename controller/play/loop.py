@@ -521,9 +521,12 @@ class RealtimeLoop:
             self._ahead.prepare(self.slew, self._command, self.config.period_s)
 
     def _idle(self, due: float) -> None:
-        """The slack before a deadline: the next sample and command, the recorder, the status line."""
+        """The slack before a deadline: the last read's Feedback (so a live state shows the tick that
+        read it), the next sample and command, the recorder, the status line."""
         clock = self.clock
         margin = self.config.spin_s + 0.0004
+        if self.pipe.undigested is not None and clock.now() + margin < due:
+            self._digest()   # this tick's read reaches on_feedback now, not in the next tick's wait
         if self._ahead.sample is None and clock.now() + margin < due:
             self._work_ahead(due)
         rec = self.recorder

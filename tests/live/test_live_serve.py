@@ -290,3 +290,25 @@ def _wait(pred, timeout=30.0):
             pass
         assert time.monotonic() < deadline, "condition not met"
         time.sleep(0.02)
+
+
+def test_a_loop_slower_than_the_state_rate_is_raised_to_it_and_said(tmp_path):
+    """Issue 26 item 7: a state is a read, so a 100 Hz loop cannot publish 200 states a second:
+    serve runs its loop at the state rate then, says so in one line at start and in ``info``."""
+    with Emulator(protocol="dynamixel", hand=HAND) as emu:
+        with Served(tmp_path, "--watchdog", "0", "--rate", "100", "--state-hz", "200", emulator=emu) as served:
+            with Hand.connect(served.endpoint, name="h1", timeout_s=20) as hand:
+                info = hand.info()
+            notes = [line for line in served.lines if "loop at 200 Hz, not 100" in line]
+            assert len(notes) == 1 and notes[0].startswith("handctl: note: "), served.stderr
+            assert "200 Hz" in next(x for x in served.lines if "handctl: serving" in x)
+        assert info["rate_hz"] == 200.0 and "--state-hz 200" in info["rate_rule"]
+
+
+def test_reads_rate_keeps_a_loop_that_reads_often_enough():
+    from controller.live.local import reads_rate
+
+    assert reads_rate(100.0, 1, 50.0) == (100.0, "")
+    assert reads_rate(100.0, 1, None) == (100.0, "")
+    rate, rule = reads_rate(300.0, 4, 100.0)          # reads at 75 Hz: the loop goes to 400 Hz
+    assert rate == 400.0 and "every 4 ticks" in rule
