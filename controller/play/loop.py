@@ -25,10 +25,11 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from contextlib import suppress
 from typing import Any, Protocol
 
-from controller.bus.base import Bus, BusError, PortVanished, PreparedGoals, ServoState, Unsupported
+from controller.bus.base import Bus, BusError, ServoState, Unsupported
 from controller.config.safety import SafetyConfig
 from controller.errors import BusFault
 from controller.play.ahead import PrepareAhead, Prepared, SampleResult
+from controller.play.busio import BusIO
 from controller.play.clock import Clock, RealClock, VirtualClock
 from controller.play.end_reason import Ending
 from controller.play.guard import LimitGuard, LimitViolation
@@ -41,7 +42,7 @@ from controller.play.safety import Reboot, SafetyPolicy, Stop, StopMode
 from controller.play.schedule import Scheduler
 from controller.play.slew import Ramp, SlewLimiter
 from controller.play.source import Feedback, MotionSource, Source, checked_target
-from controller.play.stats import run_stats
+from controller.play.stats import lossy_line_note, run_stats
 from controller.play.status import StatusLine, StatusSnapshot
 from controller.transmission.mapping import TendonMapping
 
@@ -132,7 +133,7 @@ class RealtimeLoop:
         try:
             self._drive(source)
             if self.state.torque_on:
-                self._exit_action()
+                self.io.exit_action()
             self._digest()   # last_feedback is the last read, whichever path ended the run
         finally:
             if gc_was_enabled:
@@ -171,24 +172,27 @@ class RealtimeLoop:
         self._sample_t = 0.0         # motion time of the current tick's sample
         self._command: list[float] = [0.0] * self.n_joints
         self.notes: list[str] = []
+        self.io = BusIO(self.bus, self.guard, self.ids, self.config, self.clock, self.safety, self.state, self.counts,
+                        self.pipe, self.notes, on_verdict=self._fault_verdict, while_waiting=self._while_waiting)
 
     def _drive(self, source: Source) -> None:
         """Startup, then ticks until the run ends. An exception ends the motion: the hand ramps to
-        rest (``_stop_for_error``) and the error is raised once it is safe; a second one gives up
-        the ramp and goes straight to the exit action."""
+        rest (``_stop_for_error``) in the same tick loop, and the error is raised once it is safe;
+        a second one gives up the ramp and goes straight to the exit action (``_tick_loop``)."""
         try:
             self._startup(source)
-            self._tick_loop(source)
-            return
         except (KeyboardInterrupt, Exception) as err:
-            ramp = self._stop_for_error(err)
-        if not ramp:
-            return
-        try:
-            self._tick_loop(source)
-        except (KeyboardInterrupt, Exception) as second:
-            self.state.dead = True
-            self.notes.append(f"the stop ramp failed too ({type(second).__name__}: {second}); torque off at once")
+            if not self._stop_for_error(err):
+                return
+            failed = True
+        else:
+            failed = False
+        self._tick_loop(source, failed)
+
+    def _second_error(self, err: BaseException) -> None:
+        """An exception during the ramp an earlier one began: no more ramp, torque off at once."""
+        self.state.dead = True
+        self.notes.append(f"the stop ramp failed too ({type(err).__name__}: {err}); torque off at once")
 
     def _stop_for_error(self, err: BaseException) -> bool:
         """Record an exception that escaped the startup or a tick and begin the ramp to rest;
@@ -231,7 +235,7 @@ class RealtimeLoop:
 
     # -- startup: read where the hand is, hold it there, ramp to the first frame ----------------
     def _startup(self, source: Source) -> None:
-        states = self._first_read()
+        states = self.io.first_read()
         with suppress(Unsupported):   # a second guard, in the driver's write path, where it has one
             self.bus.set_goal_limits(self.guard.limits)
         positions = [states[sid].position for sid in self.ids]
@@ -264,30 +268,12 @@ class RealtimeLoop:
         state.startup_slots = math.ceil(self._ramp.duration_s / self.config.period_s)
         state.t_motion0 = self.sched.deadline(state.startup_slots)
 
-    def _first_read(self) -> dict[int, ServoState]:
-        """Every servo's present state, retried for up to ``startup_timeout_s``; BusFault if not."""
-        deadline = self.clock.now() + self.config.startup_timeout_s
-        while True:
-            try:
-                states = self.bus.read_states(self.ids)
-                break
-            except BusError as err:
-                self.counts.bus_errors += 1
-                if isinstance(err, PortVanished):
-                    raise BusFault(self._vanished_reason(err)) from None
-                if self.clock.now() >= deadline:
-                    raise BusFault(f"no feedback at startup ({err.kind}: {err}); check power, cabling, ids and baud",
-                                   err.servo_id) from None
-                self.clock.pause(0.01)
-        missing = [sid for sid in self.ids if sid not in states]
-        if missing:
-            raise BusFault(f"servo(s) {', '.join(map(str, missing))} did not answer at startup", missing[0])
-        return states
-
     # -- the tick loop -----------------------------------------------------------------------------
-    def _tick_loop(self, source: Source) -> None:
-        """Ticks until the run is over or must be left (``state.leave``); resumes after the last
-        tick when called again (the ramp to rest after an error)."""
+    def _tick_loop(self, source: Source, failed: bool = False) -> None:
+        """Ticks until the run is over or must be left (``state.leave``). An exception out of a
+        tick begins the ramp to rest (``_stop_for_error``), which this same loop then runs from the
+        slot after the last counted tick; a second one (``failed``: one came already) ends the
+        ramp (``_second_error``) and the exit action follows."""
         cfg = self.config
         clock = self.clock
         period = cfg.period_s
@@ -297,35 +283,49 @@ class RealtimeLoop:
         self._source = source
         if state.leave:
             return
-        slot, due = (sched.slot, sched.deadline(sched.slot)) if not times.ticks else sched.next(self._idle)
-        prev_slot = slot - 1
+        resume = True       # find the slot to run: the first one, or the one after an error
+        slot = prev_slot = 0
+        due = 0.0
         while True:
-            start = clock.now()
-            dt = (slot - prev_slot) * period
-            prev_slot = slot
-            budget = due + period - cfg.retry_margin_s
-            sent = self._send(source, due, dt, budget)
-            if sent is None or state.leave:
-                return   # over, or must leave now; this slot is not counted
-            t, target, goals, ok = sent
-            late = start - due
-            times.started(start, late)
-            if late > tolerance:
-                times.missed += 1
-            presents = None
-            keep_next = False
-            if ok and slot % k_fb == 0 and not state.blind:
-                # an on-time tick whose read is out before the next deadline keeps that slot
-                keep_next = late <= tolerance and clock.now() < due + period
-                ok, presents = self._take_feedback(t, due + period, budget)
-                if state.leave:
+            try:
+                if resume:
+                    resume = False
+                    slot, due = (sched.slot, sched.deadline(sched.slot)) if not times.ticks else sched.next(self._idle)
+                    prev_slot = slot - 1
+                start = clock.now()
+                dt = (slot - prev_slot) * period
+                prev_slot = slot
+                budget = due + period - cfg.retry_margin_s
+                sent = self._send(source, due, dt, budget)
+                if sent is None or state.leave:
+                    return   # over, or must leave now; this slot is not counted
+                t, target, goals, ok = sent
+                late = start - due
+                times.started(start, late)
+                if late > tolerance:
+                    times.missed += 1
+                presents = None
+                keep_next = False
+                if ok and slot % k_fb == 0 and not state.blind:
+                    # an on-time tick whose read is out before the next deadline keeps that slot
+                    keep_next = late <= tolerance and clock.now() < due + period
+                    ok, presents = self._take_feedback(t, due + period, budget)
+                    if state.leave:
+                        return
+                if ok:
+                    self.safety.bus_ok()
+                if self.recorder is not None:
+                    self.recorder.record(t, target, goals, presents)
+                times.work.add(clock.now() - start)
+                slot, due = sched.next(self._idle, keep_next)
+            except (KeyboardInterrupt, Exception) as err:
+                if failed:
+                    self._second_error(err)
                     return
-            if ok:
-                self.safety.bus_ok()
-            if self.recorder is not None:
-                self.recorder.record(t, target, goals, presents)
-            times.work.add(clock.now() - start)
-            slot, due = sched.next(self._idle, keep_next)
+                failed = True
+                if not self._stop_for_error(err):
+                    return
+                resume = True
 
     def _send(self, source: Source, due: float, dt: float, budget: float) -> _Sent | None:
         """Write this slot's goals: the command prepared ahead when it is certainly this tick's,
@@ -357,14 +357,14 @@ class RealtimeLoop:
         self._command = command
         goals, moved = self.mapping.clamp(self.mapping.goal_ticks(command))
         self.counts.clamped_goals += moved
-        return t, target, goals, self._write(goals, budget)
+        return t, target, goals, self.io.write(goals, budget)
 
     def _take_feedback(self, t: float, next_due: float, budget: float) -> tuple[bool, list[int | str] | None]:
         """The tick's read: judged by safety at once (on the critical path), kept for the source
         (``_digest`` builds its Feedback off it). Returns (read ok, present ticks for the recorder)."""
         self._ahead.due = next_due
         self._ahead.waited = False
-        states = self._read(budget)
+        states = self.io.read(budget)
         if states is None or self.state.leave:
             return False, None
         self._judge(self.clock.now(), states)
@@ -560,137 +560,9 @@ class RealtimeLoop:
         a stop begun by a failed write ramps from it."""
         self._command = ready.command
         self.counts.clamped_goals += ready.moved
-        return self._write(ready.goals, budget, ready.wire)
-
-    def _write(self, goals: list[int], budget: float, prepared: PreparedGoals | None = None) -> bool:
-        """Write goals (or the packet prepared for them, once; a retry encodes afresh)."""
-        if prepared is not None:
-            payload = prepared.goals
-            try:
-                self.bus.write_prepared(prepared)
-                ok = True
-            except BusError as err:
-                ok = self._may_retry(err, budget) and self._attempt_write(payload, budget)
-        else:
-            payload = dict(zip(self.ids, goals, strict=True))
-            ok = self._attempt_write(payload, budget)
-        if ok:
-            self.pipe.last_goals = payload
-        return ok
-
-    def _attempt_write(self, payload: dict[int, int], budget: float) -> bool:
-        """Write ``payload``, retried while the tick's budget lasts."""
-        while True:
-            try:
-                self.guard.write_goals(payload)
-                return True
-            except BusError as err:
-                if not self._may_retry(err, budget):
-                    return False
-
-    def _read(self, budget: float) -> dict[int, ServoState] | None:
-        """The tick's feedback read, sent again once if the tick's budget has room for another read.
-        A read that fails part-way still gives the states of the servos that answered: those are
-        used, the others miss this tick (``SafetyPolicy.feedback`` counts that per servo, and a
-        servo silent N ticks in a row stops the run). None: no servo's state at all."""
-        try:
-            states = self.bus.read_states(self.ids, self.config.read_fields, while_waiting=self._while_waiting)
-        except BusError as err:
-            return self._read_again(err, budget)
-        self.counts.feedback_reads += 1
-        if len(states) != len(self.ids):
-            self._feedback_verdict(states, None)
-        elif self.safety.silent:
-            self.safety.feedback(states)
-        return states
-
-    def _read_again(self, err: BusError, budget: float) -> dict[int, ServoState] | None:
-        """After a failed feedback read: one retry if it fits, else (or if it fails too) the best
-        partial states, judged per servo."""
-        counts = self.counts
-        counts.bus_errors += 1
-        if isinstance(err, PortVanished):
-            self._vanish(err)
-            return None
-        n = len(self.ids)
-        got = dict(err.partial)
-        counts.lost_replies += n - len(got)
-        clock = self.clock
-        t0 = clock.now()
-        if t0 + 1.5 * counts.retry_cost_s < budget:
-            counts.bus_retries += 1
-            counts.retried_reads += 1
-            try:
-                try:
-                    states = self.bus.read_states(self.ids, self.config.read_fields, while_waiting=self._while_waiting)
-                finally:
-                    counts.retry_cost_s += 0.1 * (clock.now() - t0 - counts.retry_cost_s)
-            except BusError as again:
-                counts.bus_errors += 1
-                if isinstance(again, PortVanished):
-                    self._vanish(again)
-                    return None
-                err = again.with_traceback(None)   # kept past this block: no cycle through this frame (GC is off)
-                counts.recovered_replies += len(again.partial.keys() - got.keys())
-                got.update(again.partial)
-            else:
-                counts.feedback_reads += 1
-                counts.recovered_replies += n - len(got)
-                self._feedback_verdict(states, None)
-                return states
-        if not got:
-            counts.failed_ticks += 1
-        else:
-            counts.partial_reads += 1
-        self._feedback_verdict(got, err)
-        return got or None
-
-    def _may_retry(self, err: BusError, budget: float) -> bool:
-        """Count a failed write; True if the tick's budget allows another try, else the tick has
-        failed (``_tick_failed``)."""
-        self.counts.bus_errors += 1
-        if isinstance(err, PortVanished):
-            self._vanish(err)
-            return False
-        if self.clock.now() < budget:
-            self.counts.bus_retries += 1
-            return True
-        self._tick_failed(err)
-        return False
-
-    def _tick_failed(self, err: BusError) -> None:
-        """A tick's write failed within its budget: while stopping, give up the ramp; else ask safety."""
-        self.counts.failed_ticks += 1
-        state = self.state
-        if state.phase == Phase.STOPPING:
-            state.dead = True  # cannot even write: abandon the ramp, go to the (bounded) torque-off
-            state.fault = state.fault or Stop(f"bus error while stopping: {err.kind}: {err}", err.servo_id)
-            state.stop_reason = "fault"
-            state.leave = True
-            return
-        verdict = self.safety.bus_failed(err)
-        if verdict is not None:
-            self._fault_verdict(verdict)
-
-    def _vanished_reason(self, err: PortVanished) -> str:
-        return (f"{err}; nothing more can be sent: the servos keep their last goal"
-                f"{' with torque on' if self.state.torque_on else ''} — reconnect, then `handctl torque off`")
-
-    def _vanish(self, err: PortVanished) -> None:
-        """The port is gone: no ramp, no torque off can reach the servos. Leave the run now."""
-        state = self.state
-        state.dead = True
-        state.fault = Stop(self._vanished_reason(err), None)
-        state.stop_reason = "vanished"
-        state.leave = True
+        return self.io.write(ready.goals, budget, ready.wire)
 
     # -- safety verdicts ---------------------------------------------------------------------------
-    def _feedback_verdict(self, states: Mapping[int, ServoState], err: BusError | None) -> None:
-        """Per-servo feedback bookkeeping; a servo silent too long stops the run (blind)."""
-        verdict = self.safety.feedback(states, err)
-        if verdict is not None:
-            self._fault_verdict(verdict)
-
     def _fault_verdict(self, verdict: Stop) -> None:
         """A safety verdict: stop the run for it, or, while already stopping, stop blind (keep the first fault)."""
         state = self.state
@@ -742,54 +614,17 @@ class RealtimeLoop:
         self.slew.reset(theta)
         self._command = theta
 
-    # -- the end: torque off or hold, bounded in time --------------------------------------------
-    def _exit_action(self) -> None:
-        state = self.state
-        hold = state.hold_at_exit or self.safety.config.at_exit == "hold"
-        if hold and not state.dead:
-            state.exit_action = "hold"
-            return
-        timeout = self.safety.config.torque_off_timeout_s
-        deadline = self.clock.now() + timeout
-        while True:
-            try:
-                self.bus.set_torque(self.ids, False)
-                state.exit_action = "torque_off"
-                return
-            except BusError as err:
-                self.counts.bus_errors += 1
-                if isinstance(err, PortVanished):
-                    state.exit_action = "none (port vanished)"
-                    return
-                if self.clock.now() >= deadline:
-                    state.exit_action = f"torque_off failed: {err}"
-                    self.notes.append(f"could not switch torque off within {timeout:g} s: {err}")
-                    return
-                self.clock.pause(0.005)
-
     # -- results -----------------------------------------------------------------------------------
     def _snapshot(self) -> StatusSnapshot:
-        starts, lateness = self.times.recent_starts, self.times.recent_late
-        n = len(starts)
-        rate = (n - 1) / (starts[-1] - starts[0]) if n > 1 and starts[-1] > starts[0] else 0.0
-        recent = sorted(abs(x) for x in lateness) if n else [0.0]
-        jitter = recent[min(len(recent) - 1, int(0.99 * len(recent)))] * 1e6
+        rate, jitter = self.times.recent()
         return StatusSnapshot(
             t=self.sched.deadline(self.sched.slot) - self.state.t_motion0, phase=self.state.phase.value,
             rate_hz=rate, target_hz=self.config.rate_hz, jitter_p99_us=jitter, missed=self.missed_deadlines,
             bus_errors=self.counts.bus_errors, worst_load=self.safety.worst_load,
             worst_temperature_c=self.safety.worst_temperature_c, backing_off=self.safety.backing_off)
 
-    def _lossy_line_note(self) -> None:
-        """One note for the end of a run that lost replies: how many, and how many a retry got back."""
-        c = self.counts
-        if c.lost_replies and not any(n.startswith("lossy line:") for n in self.notes):
-            self.notes.append(f"lossy line: {c.lost_replies} servo replies lost in {c.feedback_reads} feedback reads, "
-                              f"{c.retried_reads} reads retried ({c.recovered_replies} replies recovered), "
-                              f"{c.partial_reads} ticks on partial feedback")
-
     def _result(self) -> LoopResult:
-        self._lossy_line_note()
+        lossy_line_note(self.counts, self.notes)
         state = self.state
         fault = state.fault
         return LoopResult(

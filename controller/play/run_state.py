@@ -90,6 +90,14 @@ class TickTimes:
         self.recent_starts.append(start)
         self.recent_late.append(late)
 
+    def recent(self) -> tuple[float, float]:
+        """The status line's figures over the last ``RECENT_TICKS`` ticks: rate (Hz), p99 |lateness| (µs)."""
+        starts = self.recent_starts
+        n = len(starts)
+        rate = (n - 1) / (starts[-1] - starts[0]) if n > 1 and starts[-1] > starts[0] else 0.0
+        recent = sorted(abs(x) for x in self.recent_late) if n else [0.0]
+        return rate, recent[min(len(recent) - 1, int(0.99 * len(recent)))] * 1e6
+
 
 @dataclass
 class FeedbackPipe:

@@ -58,3 +58,12 @@ def run_stats(config: LoopConfig, times: TickTimes, counts: RunCounters, state: 
         "exit_action": state.exit_action,
         "notes": list(notes),
     }
+
+
+def lossy_line_note(counts: RunCounters, notes: list[str]) -> None:
+    """One note for the end of a run that lost replies: how many, and how many a retry got back."""
+    c = counts
+    if c.lost_replies and not any(n.startswith("lossy line:") for n in notes):
+        notes.append(f"lossy line: {c.lost_replies} servo replies lost in {c.feedback_reads} feedback reads, "
+                     f"{c.retried_reads} reads retried ({c.recovered_replies} replies recovered), "
+                     f"{c.partial_reads} ticks on partial feedback")
