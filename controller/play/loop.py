@@ -37,7 +37,7 @@ from controller.play.loop_config import EXIT_CODES, LoopConfig, LoopResult
 from controller.play.phase import Phase
 from controller.play.realtime import StopSignals, enter_realtime, leave_realtime
 from controller.play.recorder import Recorder
-from controller.play.run_state import FeedbackPipe, RunCounters, RunState, TickTimes
+from controller.play.run_state import FOLD_EVERY, FeedbackPipe, RunCounters, RunState, TickTimes
 from controller.play.safety import Reboot, SafetyPolicy, Stop, StopMode
 from controller.play.schedule import Scheduler
 from controller.play.slew import Ramp, SlewLimiter
@@ -316,7 +316,7 @@ class RealtimeLoop:
                     self.safety.bus_ok()
                 if self.recorder is not None:
                     self.recorder.record(t, target, goals, presents)
-                times.work.add(clock.now() - start)
+                times.worked(clock.now() - start)
                 slot, due = sched.next(self._idle, keep_next)
             except (KeyboardInterrupt, Exception) as err:
                 if failed:
@@ -533,6 +533,9 @@ class RealtimeLoop:
         if rec is not None:
             while rec.pending and clock.now() + margin < due:
                 rec.drain(4)
+        times = self.times
+        if times.pending >= FOLD_EVERY and clock.now() + margin + 0.0002 < due:
+            times.fold()
         status = self.status
         if status is not None:
             now = clock.now()

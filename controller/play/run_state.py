@@ -4,9 +4,12 @@ stands and is ending (``RunState``), its counters (``RunCounters``), its tick ti
 new run starts from fresh instances; the stats JSON is computed from them (play/stats.py)."""
 from __future__ import annotations
 
+from array import array
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from controller.bus.base import ServoState
 from controller.play.phase import Phase
@@ -55,19 +58,22 @@ class RunCounters:
 
 
 RECENT_TICKS = 200   # the window the status line's rate and jitter are taken over
+FOLD_EVERY = 512     # ticks buffered before the loop folds them into the histograms in its slack
+FOLD_AT = 4096       # ... and folded at once, slack or not, so the buffer stays bounded (96 KiB)
 
 
 @dataclass
 class TickTimes:
     """The tick timings in bounded memory: per tick its start, how late that was (s) and how long
-    its work took, folded into fixed histograms (play/quantiles.py) as they come; the first and
-    last start and the count exact; the last ``RECENT_TICKS`` starts and lateness for the status
-    line. A run of any length keeps the same amount."""
+    its work took go to a short buffer (three array appends on the tick's path), which ``fold``
+    turns into fixed histograms (play/quantiles.py) — in the loop's slack every ``FOLD_EVERY``
+    ticks, at once at ``FOLD_AT``, and before the stats are read. The count and the first and last
+    start are exact; the last ``RECENT_TICKS`` starts and lateness are kept for the status line. A
+    run of any length keeps the same amount."""
 
     ticks: int = 0
     first_start: float = 0.0
     last_start: float = 0.0
-    last_late: float = 0.0
     missed: int = 0
     period: Histogram = field(default_factory=Histogram)        # start − previous start
     period_error: Histogram = field(default_factory=Histogram)  # |lateness − previous lateness|
@@ -75,20 +81,52 @@ class TickTimes:
     work: Histogram = field(default_factory=Histogram)          # start → end of the tick's work
     recent_starts: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT_TICKS))
     recent_late: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT_TICKS))
+    _starts: array[float] = field(default_factory=lambda: array("d"))
+    _lates: array[float] = field(default_factory=lambda: array("d"))
+    _works: array[float] = field(default_factory=lambda: array("d"))
+    _before: tuple[float, float] | None = None     # the last folded tick's start and lateness
 
     def started(self, start: float, late: float) -> None:
         """A tick started at ``start``, ``late`` s after its deadline."""
-        if self.ticks:
-            self.period.add(start - self.last_start)
-            self.period_error.add(abs(late - self.last_late))
-        else:
+        if not self.ticks:
             self.first_start = start
         self.ticks += 1
         self.last_start = start
-        self.last_late = late
-        self.lateness.add(late)
+        self._starts.append(start)
+        self._lates.append(late)
         self.recent_starts.append(start)
         self.recent_late.append(late)
+        if len(self._starts) >= FOLD_AT:
+            self.fold()
+
+    def worked(self, seconds: float) -> None:
+        """The work of the tick last started took ``seconds``."""
+        self._works.append(seconds)
+
+    @property
+    def pending(self) -> int:
+        """Ticks buffered, not yet in the histograms."""
+        return len(self._starts)
+
+    def fold(self) -> None:
+        """Put the buffered ticks into the histograms and empty the buffer."""
+        if self._starts:
+            starts = np.frombuffer(self._starts, dtype=float).copy()
+            lates = np.frombuffer(self._lates, dtype=float).copy()
+            if self._before is not None:
+                starts_d = np.diff(starts, prepend=self._before[0])
+                lates_d = np.diff(lates, prepend=self._before[1])
+            else:
+                starts_d, lates_d = np.diff(starts), np.diff(lates)
+            self.period.add_many(starts_d)
+            self.period_error.add_many(np.abs(lates_d))
+            self.lateness.add_many(lates)
+            self._before = (float(starts[-1]), float(lates[-1]))
+            del self._starts[:]
+            del self._lates[:]
+        if self._works:
+            self.work.add_many(np.frombuffer(self._works, dtype=float).copy())
+            del self._works[:]
 
     def recent(self) -> tuple[float, float]:
         """The status line's figures over the last ``RECENT_TICKS`` ticks: rate (Hz), p99 |lateness| (µs)."""

@@ -15,6 +15,7 @@ def run_stats(config: LoopConfig, times: TickTimes, counts: RunCounters, state: 
               skipped: int, end_slot: int, slew_limited: int, safety: SafetyPolicy,
               notes: Sequence[str]) -> dict[str, Any]:
     """The stats JSON; ``skipped``: slots the schedule skipped, ``end_slot``: its last slot."""
+    times.fold()
     n = times.ticks
     period = config.period_s
     elapsed = times.last_start - times.first_start if n > 1 else 0.0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import random
 
+import numpy as np
 import pytest
 
 from controller.play.quantiles import Histogram
@@ -21,8 +22,10 @@ def test_percentiles_match_exact_nearest_rank_within_the_stated_resolution(scale
     rng = random.Random(7)
     values = [rng.expovariate(1.0) * scale for _ in range(20_000)]
     h = Histogram()
-    for v in values:
+    h.add_many(np.array(values[:7]))
+    for v in values[7:10]:
         h.add(v)
+    h.add_many(np.array(values[10:]))
     for q in (0.5, 0.99):
         want = exact(values, q)
         # below 100 µs: 0.05 µs (a 0.1 µs bin centred on the grid); above: 0.05 % of the value
@@ -48,17 +51,22 @@ def test_tick_times_take_the_same_memory_however_long_the_run() -> None:
     for _ in range(100_000):
         t += 0.0033
         times.started(t, 1e-5)
-        times.work.add(2e-4)
+        times.worked(2e-4)
+    times.fold()
     grown = tracemalloc.get_traced_memory()[0] - base
     tracemalloc.stop()
     assert times.ticks == 100_000
-    assert grown < 64_000   # the 200-tick windows and float boxes; 100k ticks × 24 B would be 2.4 MB
+    assert grown < 200_000   # the buffer (≤ 96 KiB) and the 200-tick windows; 100k ticks × 24 B would be 2.4 MB
+    assert times.work.count == times.lateness.count == 100_000 and times.period.count == 99_999
 
 
 def test_period_and_error_come_from_consecutive_ticks() -> None:
     times = TickTimes()
-    for start, late in [(0.0, 0.0), (0.01, 0.0002), (0.02, 0.0)]:
+    times.started(0.0, 0.0)
+    times.fold()                       # a fold between two ticks keeps their period
+    for start, late in [(0.01, 0.0002), (0.02, 0.0)]:
         times.started(start, late)
+    times.fold()
     assert times.period.count == 2 and times.lateness.count == 3
     assert times.period.summary()["max"] == pytest.approx(10_000.0, abs=0.1)
     assert times.period_error.summary()["max"] == pytest.approx(200.0, abs=0.1)
