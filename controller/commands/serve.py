@@ -81,7 +81,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--rt", action="store_true",
                    help="ask for realtime priority and CPU pinning for the loop (noted if refused)")
     p.add_argument("--cpu", type=int, help="with --rt: the CPU to pin the loop to (default: the last one)")
-    p.add_argument("--record", metavar="FILE.csv", help="write every tick, as play --record")
+    p.add_argument("--record", metavar="FILE.csv", help="write every tick, as play --record (.csv, .npz, .parquet)")
     p.add_argument("--stats", metavar="FILE.json", help="write the loop's timing and error statistics at the end")
     p.add_argument("--force", action="store_true", help="replace --record/--stats files that exist")
     p.add_argument("--sim-faults", metavar="SPEC", help="built-in emulator only: inject faults (docs/firmware_sim.md)")
@@ -201,7 +201,8 @@ def _run_hand(args: argparse.Namespace, options: Any, session: Any, endings: Any
     hand = HandProcess({"hand": args.hand, "port": args.port, "protocol": args.protocol, "rate_hz": args.rate,
                         "calibration": args.calibration, "feedback_every": args.feedback_every,
                         "record": args.record, "force": args.force,
-                        "sim_faults": args.sim_faults, "rt": args.rt, "cpu": args.cpu}, options.state_hz)
+                        "sim_faults": args.sim_faults, "rt": args.rt, "cpu": args.cpu,
+                        "min_reads_hz": options.state_hz}, options.state_hz)
     view = _open_view(args, hand)     # before the hand starts: a bad --view-port moves nothing
     try:
         hand.start()    # with --rt this process then runs below the loop, off its CPU (HandProcess.start)
