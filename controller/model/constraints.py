@@ -305,6 +305,10 @@ class Constraints:
         self._bounds_of = {j: tuple(b for b in self._bounds if b.joint == j) for j, *_ in plan}
         self._plan_vec = tuple((j, [b for b in self._bounds_of[j] if not b.upper],
                                 [b for b in self._bounds_of[j] if b.upper]) for j, *_ in plan)
+        # per coupled joint, the targets its bounds can act on: below the largest ``cheap`` of its
+        # lows or above the smallest of its highs (elsewhere no bound binds, at any posture)
+        self._reach = tuple((max((b.cheap for b in lows), default=-math.inf),
+                             min((b.cheap for b in highs), default=math.inf)) for _, lows, highs in self._plan_vec)
         deps = {j: {b.other for b in bs} for j, bs in self._bounds_of.items()}
         self._coupled = frozenset(deps)
         self._dependents = {o: frozenset(j for j in deps if o in deps[j]) for o in range(n)}
@@ -532,7 +536,7 @@ class Constraints:
         th = want.copy()
         rows = np.arange(orig.shape[1])
         for sweep in range(self.max_sweeps):
-            change = self._sweep_many(want, th, rows)
+            change = self._first_sweep_many(want, th) if sweep == 0 else self._sweep_many(want, th, rows)
             rows = rows[change > _SETTLED]
             if rows.size == 0:
                 break
@@ -540,6 +544,28 @@ class Constraints:
                 self._pair_step_many(want, th, rows)
         self._active_many(orig, want, th, active)
         return th, active
+
+    def _first_sweep_many(self, want: np.ndarray, th: np.ndarray) -> np.ndarray:
+        """The first sweep over every posture (``th`` equal to ``want``), evaluating each joint's
+        bounds only on the postures whose target they can reach (``_reach``, the tick path's
+        ``cheap`` test): elsewhere the joint keeps its target, as the full formula would give."""
+        change = np.zeros(th.shape[1])
+        for (j, lows, highs), (below, above) in zip(self._plan_vec, self._reach, strict=True):
+            w = want[j]
+            idx = np.flatnonzero((w < below) | (w > above))
+            if idx.size == 0:
+                continue
+            lo: np.ndarray | float = self.theta_min[j]
+            hi: np.ndarray | float = self.theta_max[j]
+            for b in lows:
+                lo = np.maximum(lo, b.table.many(th[b.other, idx]))
+            for b in highs:
+                hi = np.minimum(hi, b.table.many(th[b.other, idx]))
+            old = th[j, idx]
+            new = np.minimum(np.maximum(w[idx], lo), hi)
+            change[idx] = np.maximum(change[idx], np.abs(new - old))
+            th[j, idx] = new
+        return change
 
     def _sweep_many(self, want: np.ndarray, th: np.ndarray, rows: np.ndarray) -> np.ndarray:
         whole = rows.size == th.shape[1]

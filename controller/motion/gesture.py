@@ -103,10 +103,12 @@ class Gesture:
         """``(N, channels)`` array; row ``k`` equals ``sample(ts[k])``."""
         return np.ascontiguousarray(self.sample_rows(ts).T)
 
-    def sample_rows(self, ts: ArrayLike) -> np.ndarray:
-        """``(channels, N)`` array, one row per channel (the render's layout); column ``k`` equals ``sample(ts[k])``."""
+    def sample_rows(self, ts: ArrayLike, out: np.ndarray | None = None) -> np.ndarray:
+        """``(channels, N)`` array, one row per channel (the render's layout); column ``k`` equals
+        ``sample(ts[k])``. ``out``: a ``(channels, N)`` float array to write into."""
         local = np.asarray(ts, dtype=float).reshape(-1) * self.speed
-        out = np.empty((len(self.channels), local.shape[0]))
+        if out is None:
+            out = np.empty((len(self.channels), local.shape[0]))
         out[:] = self._base_arr[:, None]
         ascending = bool(local.shape[0] < 2 or np.all(local[1:] >= local[:-1]))
         for i, track in self._indexed:

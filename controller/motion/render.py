@@ -107,18 +107,19 @@ def render(motion: Motion, pose: Pose, rate: float = 100.0, passes: int | None =
     t = time_grid(duration * passes, rate)
     # One row per channel from sampling to u (no transposes between the stages), and the pose
     # stages a block of samples at a time so that their temporaries stay in the CPU's cache (each
-    # sample is computed alone, so the blocks change no value). Rendered holds (N, channels) views.
-    u_desired = motion.sample_rows(motion_time(t, duration, passes))
-    theta_desired = np.empty_like(u_desired)
-    theta = np.empty_like(u_desired)
-    u = np.empty_like(u_desired)
+    # sample is computed alone, so the blocks change no value). Rendered holds (N, channels) views
+    # of one buffer: one large allocation, which the OS maps with fewer (and larger) page faults
+    # than four, and which a process that renders again gets back from its heap.
+    channels = tuple(getattr(pose.hand, "channels", ()) or CHANNELS)
+    buffer = np.empty((4, len(channels), t.shape[0]))
+    u_desired, theta_desired, theta, u = buffer
+    motion.sample_rows(motion_time(t, duration, passes), out=u_desired)
     active = np.empty((t.shape[0], len(pose.names)), dtype=bool)
     for start in range(0, t.shape[0], RENDER_BLOCK):
         block = slice(start, start + RENDER_BLOCK)
         theta_desired[:, block] = pose.desired_rows(u_desired[:, block])
         theta[:, block], active[block] = pose.constrain_rows(theta_desired[:, block])
         u[:, block] = pose.u_from_theta_rows(theta[:, block])
-    channels = tuple(getattr(pose.hand, "channels", ()) or CHANNELS)
     return Rendered(t, u_desired.T, theta_desired.T, theta.T, u.T, active, tuple(pose.names), channels)
 
 

@@ -155,9 +155,13 @@ class SequenceMotion:
     def sample_many(self, ts: ArrayLike) -> np.ndarray:
         return np.asarray(self.kinematics.u_from_theta(self.theta_many(ts)), dtype=float)
 
-    def sample_rows(self, ts: ArrayLike) -> np.ndarray:
-        """``sample_many`` as ``(channels, N)`` rows (the render's layout)."""
-        return self.kinematics.u_from_theta_rows(self.theta_many(ts).T)
+    def sample_rows(self, ts: ArrayLike, out: np.ndarray | None = None) -> np.ndarray:
+        """``sample_many`` as ``(channels, N)`` rows (the render's layout), into ``out`` if given."""
+        rows = self.kinematics.u_from_theta_rows(self.theta_many(ts).T)
+        if out is None:
+            return rows
+        out[...] = rows
+        return out
 
     def timeline(self) -> list[tuple[float, float, str, str]]:
         """``(start, duration, kind, label)`` of every part, for summaries."""
