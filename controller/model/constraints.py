@@ -637,16 +637,20 @@ class Constraints:
         active[rows[new != old], d.constraint] = True
 
     def _active_many(self, orig: np.ndarray, want: np.ndarray, th: np.ndarray, active: np.ndarray) -> None:
-        for j in range(len(self.channels)):
-            lo, hi = self.theta_min[j], self.theta_max[j]
-            over = orig[j] > hi
-            if over.any():
-                active[:, 2 * j + 1] |= over & (th[j] >= hi)
-            under = orig[j] < lo
-            if under.any():
-                active[:, 2 * j] |= under & (th[j] <= lo)
+        # the static limits: one comparison over every joint, then only the joints beyond one
+        over = orig > self._smax_arr[:, None]
+        for j in np.flatnonzero(over.any(axis=1)).tolist():
+            active[:, 2 * j + 1] |= over[j] & (th[j] >= self.theta_max[j])
+        under = orig < self._smin_arr[:, None]
+        for j in np.flatnonzero(under.any(axis=1)).tolist():
+            active[:, 2 * j] |= under[j] & (th[j] <= self.theta_min[j])
+        held: dict[tuple[int, bool], np.ndarray] = {}   # postures whose joint a bound held short, per side
         for b in self._bounds:
-            moved = np.nonzero(want[b.joint] > th[b.joint] if b.upper else want[b.joint] < th[b.joint])[0]
+            key = (b.joint, b.upper)
+            moved = held.get(key)
+            if moved is None:
+                moved = held[key] = np.flatnonzero(want[b.joint] > th[b.joint] if b.upper
+                                                   else want[b.joint] < th[b.joint])
             if moved.size == 0:
                 continue
             y = b.table.many(th[b.other, moved])

@@ -160,18 +160,20 @@ class Kinematics:
 
     def _theta_rows(self, cols: np.ndarray) -> np.ndarray:
         """θ of rows of u that this call may overwrite."""
+        # Each one-sided clamp is a clip with an infinite other side: the same values as maximum /
+        # minimum (none of these can be -0.0, where the two pick different zeros), twice as fast.
         np.clip(cols, 0.0, 1.0, out=cols)
-        d = cols - self._u0
-        np.maximum(d, 0.0, out=d)
+        d = cols - self._u0                              # u0 > 0: never -0.0
+        np.clip(d, 0.0, math.inf, out=d)
         d *= self._rate                                  # chord shortening
         q = self._two_ell0 - d
         q *= d
         q *= self._inv4ab                                # sin²(θ/2)
-        np.minimum(q, 1.0, out=q)
+        np.clip(q, -math.inf, 1.0, out=q)
         np.sqrt(q, out=q)
         np.arcsin(q, out=q)
         q *= 2.0 * RAD2DEG
-        np.minimum(q, self._tmax, out=q)                 # never an ulp beyond θ_max ...
+        np.clip(q, -math.inf, self._tmax, out=q)         # never an ulp beyond θ_max ...
         np.copyto(q, self._tmax, where=cols >= 1.0)      # ... and u = 1 is θ_max exactly
         ext = self._u0 - cols
         ext /= self._u0
@@ -182,8 +184,8 @@ class Kinematics:
     def _u_rows(self, cols: np.ndarray) -> np.ndarray:
         """u of rows of θ that this call may overwrite."""
         np.clip(cols, self._tmin, self._tmax, out=cols)
-        s2 = np.maximum(cols, 0.0)
-        s2 *= 0.5 * DEG2RAD
+        s2 = np.clip(cols, 0.0, math.inf)                # maximum(cols, 0) but for the sign of a zero,
+        s2 *= 0.5 * DEG2RAD                              # which squaring the tangent drops
         np.tan(s2, out=s2)                               # sin²(θ/2) = tan²/(1 + tan²): numpy's tan is
         s2 *= s2                                         # SIMD, its sin is not (8x slower here)
         s2 /= s2 + 1.0
@@ -194,7 +196,7 @@ class Kinematics:
         q /= root                                        # chord shortening
         q *= self._inv_rate
         q += self._u0
-        np.minimum(q, 1.0, out=q)                        # never an ulp beyond 1 ...
+        np.clip(q, -math.inf, 1.0, out=q)                # never an ulp beyond 1 ...
         np.copyto(q, 1.0, where=cols >= self._tmax)      # ... and θ_max is u = 1 exactly
         ext = cols / self._tdiv
         np.subtract(1.0, ext, out=ext)
