@@ -206,18 +206,21 @@ class Segment:
         np.clip(v, 0.0, 1.0, out=v)
         return v
 
-    def many_local(self, x: np.ndarray, out: np.ndarray) -> None:
-        """:meth:`many` into ``out`` for local times ``x`` ≥ +0 that this call may overwrite (a sorted
-        track's slice: ``t − start`` of a time at or after the start is never negative nor -0.0, so
-        ``many``'s lower clamp of t has nothing to do). The same values as ``many``."""
+    def raw_local(self, x: np.ndarray, out: np.ndarray) -> None:
+        """The formula, not yet clamped to [0, 1], into ``out`` for sorted local times ``x`` ≥ +0 that
+        this call may overwrite (a sorted track's slice: ``t − start`` of a time at or after the start
+        is never negative nor -0.0, so ``many``'s lower clamp of t has nothing to do); ``Track.many``
+        clamps its whole row after its segments, the same values as ``many``."""
         np.minimum(x, self.duration, out=x)
-        v = self._raw_in_range(x)
-        np.maximum(v, 0.0, out=v)
-        np.minimum(v, 1.0, out=out)
+        self._raw_into(x, out)
 
     def _raw_in_range(self, t: np.ndarray) -> np.ndarray:
         """``raw_many`` for t already in [+0, duration], as a fresh array."""
         return self.raw_many(t)
+
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        """``_raw_in_range`` into ``out`` (t sorted, in [+0, duration], ours to overwrite)."""
+        out[...] = self._raw_in_range(t)
 
     @property
     def shape_name(self) -> str:
@@ -260,6 +263,9 @@ class Hold(Segment):
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         return np.full(t.shape, self.value)
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        out[...] = self.value
+
 
 # --------------------------------------------------------------------------------------------------
 # End-point forms: (1 - w(s)) * a + w(s) * b, s = t / duration.
@@ -289,13 +295,18 @@ class EndpointSegment(Segment):
         # t in [+0, duration]: s = t / duration is in [+0, 1] already (a correctly rounded quotient)
         return self._from_s(t / self.duration, t)
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        self._mix(self.w_many(np.divide(t, self.duration, out=t)), out)
+
     def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-        w = self.w_many(s)                       # s itself or a fresh array: both ours to overwrite
-        out = 1.0 - w
-        out *= self.a
+        return self._mix(self.w_many(s))         # s itself or a fresh array: both ours to overwrite
+
+    def _mix(self, w: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """(1 − w)·a + w·b, in this order, into ``out`` if given (``w`` is overwritten)."""
+        one_minus = 1.0 - w
+        one_minus *= self.a
         w *= self.b
-        out += w                                 # (1 − w)·a + w·b, in this order
-        return out
+        return np.add(one_minus, w, out=out)
 
 
 class LinearTo(EndpointSegment):
@@ -458,6 +469,12 @@ class CosineTo(EndpointSegment):
             out[t >= self.duration] = self.exact_end
         return out
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        end = None if self.exact_end is None else int(np.searchsorted(t, self.duration, side="left"))
+        super()._raw_into(t, out)
+        if end is not None:
+            out[end:] = self.exact_end           # t sorted: the times at the end are a tail
+
 
 class SineTo(EndpointSegment):
     """Sine by its end points: ``w = sin 2πns`` with ``n`` cycles.
@@ -515,6 +532,12 @@ class SineTo(EndpointSegment):
         if self.exact_end is not None:
             out[t >= self.duration] = self.exact_end
         return out
+
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        end = None if self.exact_end is None else int(np.searchsorted(t, self.duration, side="left"))
+        super()._raw_into(t, out)
+        if end is not None:
+            out[end:] = self.exact_end           # t sorted: the times at the end are a tail
 
 
 # --------------------------------------------------------------------------------------------------
@@ -635,6 +658,13 @@ class Periodic(Segment):
         x = self.omega * t + self.phase
         return self.center + self.amplitude * (np.cos(x) if self.use_cos else np.sin(x))
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        x = np.multiply(t, self.omega, out=t)    # raw_many's steps, in place
+        x += self.phase
+        (np.cos if self.use_cos else np.sin)(x, out=x)
+        x *= self.amplitude
+        np.add(x, self.center, out=out)
+
     def critical_times(self) -> list[float]:
         # Extremes where x = omega*t + phase hits a multiple of π (cos) or π/2 + jπ (sin).
         offset = 0.0 if self.use_cos else 0.5 * math.pi
@@ -727,6 +757,20 @@ class Keyframes(Segment):
         out = np.where(t >= xs[-1], self.ys[-1], out)
         return np.where(t <= 0.0, self.ys[0], out)
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        # t sorted: the times of each interval are a slice, evaluated with that interval's numbers
+        # (raw_many's formula, without its gathers and selects)
+        cuts = [0, *np.searchsorted(t, self._xs[1:-1], side="left").tolist(), t.shape[0]]
+        for k, (x0, h, y0, y1, m0, m1) in enumerate(self._pieces):
+            a, b = cuts[k], cuts[k + 1]
+            if b > a:
+                s = np.subtract(t[a:b], x0)
+                s /= h
+                np.clip(s, 0.0, 1.0, out=s)          # s ≥ +0 (t ≥ x0 here): the same as maximum, minimum
+                out[a:b] = _hermite(s, h, y0, y1, m0, m1)
+        out[int(np.searchsorted(t, self.xs[-1], side="left")):] = self.ys[-1]
+        out[:int(np.searchsorted(t, 0.0, side="right"))] = self.ys[0]
+
     def raw_range(self) -> tuple[float, float, float, float]:
         # No overshoot: the curve's extremes are its knots.
         i_lo = min(range(len(self.ys)), key=self.ys.__getitem__)
@@ -799,13 +843,20 @@ class Track:
         elif ascending:
             # Segment i covers [start_i, start_i+1): on sorted times that is one slice per segment,
             # and so are the times past the end and up to 0 (the ends' values, as below).
+            # Each segment writes its formula; one clamp to [0, 1] of the row then does what each
+            # segment's ``many`` would (the same maximum and minimum, element by element).
             edges = [*np.searchsorted(t, self._starts, side="left").tolist(), t.shape[0]]
             for i, seg in enumerate(self.segments):
                 a, b = edges[i], edges[i + 1]
                 if b > a:
-                    seg.many_local(t[a:b] - self.starts[i], out[a:b])
-            out[int(np.searchsorted(t, self.end, side="left")):] = self.end_value
-            out[:int(np.searchsorted(t, 0.0, side="right"))] = self.start_value
+                    seg.raw_local(t[a:b] - self.starts[i], out[a:b])
+            first = int(np.searchsorted(t, 0.0, side="right"))
+            after = int(np.searchsorted(t, self.end, side="left"))
+            written = out[first:after]
+            np.maximum(written, 0.0, out=written)
+            np.minimum(written, 1.0, out=written)
+            out[after:] = self.end_value
+            out[:first] = self.start_value
             return out
         else:
             idx = np.searchsorted(self._starts, t, side="right") - 1
