@@ -44,13 +44,14 @@ def w_linear(s: np.ndarray, q: float) -> np.ndarray:
     return s
 
 
-def w_exp(s: np.ndarray, k: float) -> np.ndarray:
-    # e^{k(s−1)}·expm1(−ks)/expm1(−k): exact at both ends, cannot overflow.
-    return np.exp(k * (s - 1.0)) * (np.expm1(-k * s) / float(np.expm1(-k)))
+def w_exp(s: np.ndarray, k: float, den: float | None = None) -> np.ndarray:
+    # e^{k(s−1)}·expm1(−ks)/expm1(−k): exact at both ends, cannot overflow. ``den``: expm1(−k) as
+    # numpy computes it, if the caller keeps it.
+    return np.exp(k * (s - 1.0)) * (np.expm1(-k * s) / (float(np.expm1(-k)) if den is None else den))
 
 
-def w_log(s: np.ndarray, k: float) -> np.ndarray:
-    return np.log1p(k * s) / float(np.log1p(k))
+def w_log(s: np.ndarray, k: float, den: float | None = None) -> np.ndarray:
+    return np.log1p(k * s) / (float(np.log1p(k)) if den is None else den)
 
 
 def w_power(s: np.ndarray, p: float) -> np.ndarray:
@@ -337,13 +338,14 @@ class ExpTo(EndpointSegment):
     Written as ``e^{k(s−1)}·expm1(−ks)/expm1(−k)``, which is exact at both ends and cannot overflow.
     """
 
-    __slots__ = ("den", "k")
+    __slots__ = ("_den_np", "den", "k")
     shape = "exp"
 
     def __init__(self, a: float, b: float, duration: float, tau: float) -> None:
         super().__init__(a, b, duration)
         self.k = self.duration / float(tau)
         self.den = math.expm1(-self.k)
+        self._den_np = float(np.expm1(-self.k))   # the vectorized path's (numpy's expm1, not libm's)
 
     def raw(self, t: float) -> float:
         k = self.k
@@ -361,19 +363,20 @@ class ExpTo(EndpointSegment):
         return raw
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return w_exp(s, self.k)
+        return w_exp(s, self.k, self._den_np)
 
 
 class LogTo(EndpointSegment):
     """Fast then slow (eq. 7 by its end points): ``w = ln(1 + ks)/ln(1 + k)``, ``k = duration/β``."""
 
-    __slots__ = ("den", "k")
+    __slots__ = ("_den_np", "den", "k")
     shape = "log"
 
     def __init__(self, a: float, b: float, duration: float, beta: float) -> None:
         super().__init__(a, b, duration)
         self.k = self.duration / float(beta)
         self.den = math.log1p(self.k)
+        self._den_np = float(np.log1p(self.k))    # the vectorized path's (numpy's log1p, not libm's)
 
     def raw(self, t: float) -> float:
         w = math.log1p(self.k * (t / self.duration)) / self.den
@@ -388,7 +391,7 @@ class LogTo(EndpointSegment):
         return raw
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return w_log(s, self.k)
+        return w_log(s, self.k, self._den_np)
 
 
 class PowerTo(EndpointSegment):
@@ -766,7 +769,7 @@ class Keyframes(Segment):
             if b > a:
                 s = np.subtract(t[a:b], x0)
                 s /= h
-                np.clip(s, 0.0, 1.0, out=s)          # s ≥ +0 (t ≥ x0 here): the same as maximum, minimum
+                np.minimum(s, 1.0, out=s)            # s ≥ +0 here (t ≥ x0): raw_many's clamp of s
                 out[a:b] = _hermite(s, h, y0, y1, m0, m1)
         out[int(np.searchsorted(t, self.xs[-1], side="left")):] = self.ys[-1]
         out[:int(np.searchsorted(t, 0.0, side="right"))] = self.ys[0]
@@ -853,8 +856,8 @@ class Track:
             first = int(np.searchsorted(t, 0.0, side="right"))
             after = int(np.searchsorted(t, self.end, side="left"))
             written = out[first:after]
-            np.maximum(written, 0.0, out=written)
-            np.minimum(written, 1.0, out=written)
+            written += 0.0                         # minimum(maximum(v, 0), 1) as one clip (Segment.many)
+            np.clip(written, 0.0, 1.0, out=written)
             out[after:] = self.end_value
             out[:first] = self.start_value
             return out
