@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from controller.extras import missing_extra
+from controller.fit.brent import minimize_bounded
 from controller.motion.families import FAMILIES as CURVE_FAMILIES
 from controller.motion.families import CurveFamily, EndpointForm, FitSpec
 
@@ -163,6 +164,12 @@ MONOTONE: frozenset[str] = frozenset(name for name, f in FAMILIES.items() if not
 # --------------------------------------------------------------------------------------------------
 # Error measures
 
+# The reductions the searches run ~10^6 times on a few samples each, as the ufuncs' own reduce:
+# what ndarray.sum / np.max compute (the same pairwise sum, the same NaN rule) without their wrappers.
+_sum = np.add.reduce
+_largest = np.maximum.reduce
+
+
 def relative_weights(y: np.ndarray) -> np.ndarray:
     """1 / max(|y|, floor): eq. (9)'s per-sample weight."""
     return 1.0 / np.maximum(np.abs(y), EPS_FLOOR_U)
@@ -182,10 +189,10 @@ def local_peak(residuals: np.ndarray) -> float:
     if r.size == 0:
         return 0.0
     if r.size < PEAK_WINDOW:
-        return float(abs(np.mean(r)))
+        return abs(float(_sum(r)) / r.shape[0])
     csum = np.concatenate(([0.0], np.cumsum(r)))
     means = (csum[PEAK_WINDOW:] - csum[:-PEAK_WINDOW]) / PEAK_WINDOW
-    return float(np.max(np.abs(means)))
+    return float(_largest(np.abs(means)))
 
 
 def monotone_miss(theta: np.ndarray) -> float:
@@ -197,8 +204,8 @@ def monotone_miss(theta: np.ndarray) -> float:
     n = theta.shape[0]
     if n < 2:
         return 0.0
-    drop = float(np.max(np.maximum.accumulate(theta) - theta))
-    rise = float(np.max(theta - np.minimum.accumulate(theta)))
+    drop = float(_largest(np.maximum.accumulate(theta) - theta))
+    rise = float(_largest(theta - np.minimum.accumulate(theta)))
     return min(drop, rise) / n
 
 
@@ -244,7 +251,7 @@ class _Moments:
 
     def __init__(self, y: np.ndarray, g2: np.ndarray) -> None:
         self.y, self.g2 = y, g2
-        self.s_g = float(np.sum(g2))
+        self.s_g = float(_sum(g2))
         self.s_gy = float(np.dot(g2, y))
         self.s_gyy = float(np.dot(g2, y * y))
 
@@ -253,7 +260,7 @@ class _Moments:
 
         Three dot products per shape: the normal equations and the SSE are sums of moments."""
         gw = self.g2 * w
-        s_w = float(gw.sum())
+        s_w = float(_sum(gw))
         s_ww = float(gw.dot(w))
         s_wy = float(gw.dot(self.y))
         s_g, s_gy = self.s_g, self.s_gy
@@ -280,8 +287,8 @@ def _judge(name: str, a: float, b: float, q: float, w: np.ndarray, x: Samples, t
     model = (1.0 - w) * a + w * b
     dtheta = x.theta - theta_of_u(model)
     n = dtheta.shape[0]                    # means as sum / n: what ndarray.mean computes, without its wrapper
-    return SegmentFit(name, a, b, q, float((np.abs(x.y - model) * x.c).sum()) / n, float(dtheta.dot(dtheta)),
-                      float(np.abs(dtheta).sum()) / n, local_peak(dtheta))
+    return SegmentFit(name, a, b, q, float(_sum(np.abs(x.y - model) * x.c)) / n, float(dtheta.dot(dtheta)),
+                      float(_sum(np.abs(dtheta))) / n, local_peak(dtheta))
 
 
 def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
@@ -299,8 +306,6 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
         w = family.w(x.s, 0.0)
         a, b, _ = moments.solve(w)
         return _judge(family.name, a, b, 0.0, w, x, theta_of_u)
-    opt = _optimize()
-
     w_of, s, solve, exp = family.w, x.s, moments.solve, math.exp
 
     def cost(logq: float) -> float:
@@ -316,9 +321,9 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
     else:
         best_x, best_cost = lo, math.inf
     if hi > lo:
-        res = opt.minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4})
-        if float(res.fun) <= best_cost:
-            best_x = float(res.x)
+        res = minimize_bounded(cost, lo, hi, xatol=1e-4)
+        if res.fun <= best_cost:
+            best_x = res.x
     q = math.exp(best_x)
     w = family.w(x.s, q)
     a, b, _ = moments.solve(w)

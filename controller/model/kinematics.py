@@ -37,6 +37,23 @@ from controller.model import tickcode
 
 RAD2DEG = 180.0 / math.pi
 DEG2RAD = math.pi / 180.0
+CLIP_FROM = 1024        # values: from here a one-sided clamp is a clip (faster per value, slower per call)
+
+
+def _at_least(x: np.ndarray, lo: float, out: np.ndarray | None = None) -> np.ndarray:
+    """``maximum(x, lo)``; on large arrays as a clip with an infinite top, the same values for
+    every x that is not -0.0 (where the two pick different zeros), twice as fast per value."""
+    if x.size >= CLIP_FROM:
+        return np.clip(x, lo, math.inf, out=out)
+    return np.maximum(x, lo, out=out)
+
+
+def _at_most(x: np.ndarray, hi: float | np.ndarray) -> None:
+    """``minimum(x, hi)`` in place (a clip with an infinite bottom on large arrays; see ``_at_least``)."""
+    if x.size >= CLIP_FROM:
+        np.clip(x, -math.inf, hi, out=x)
+    else:
+        np.minimum(x, hi, out=x)
 
 
 @dataclass(frozen=True)
@@ -160,20 +177,19 @@ class Kinematics:
 
     def _theta_rows(self, cols: np.ndarray) -> np.ndarray:
         """θ of rows of u that this call may overwrite."""
-        # Each one-sided clamp is a clip with an infinite other side: the same values as maximum /
-        # minimum (none of these can be -0.0, where the two pick different zeros), twice as fast.
+        # The one-sided clamps (``_at_least``, ``_at_most``) never see -0.0 here.
         np.clip(cols, 0.0, 1.0, out=cols)
         d = cols - self._u0                              # u0 > 0: never -0.0
-        np.clip(d, 0.0, math.inf, out=d)
+        _at_least(d, 0.0, out=d)
         d *= self._rate                                  # chord shortening
         q = self._two_ell0 - d
         q *= d
         q *= self._inv4ab                                # sin²(θ/2)
-        np.clip(q, -math.inf, 1.0, out=q)
+        _at_most(q, 1.0)
         np.sqrt(q, out=q)
         np.arcsin(q, out=q)
         q *= 2.0 * RAD2DEG
-        np.clip(q, -math.inf, self._tmax, out=q)         # never an ulp beyond θ_max ...
+        _at_most(q, self._tmax)                          # never an ulp beyond θ_max ...
         np.copyto(q, self._tmax, where=cols >= 1.0)      # ... and u = 1 is θ_max exactly
         ext = self._u0 - cols
         ext /= self._u0
@@ -184,7 +200,7 @@ class Kinematics:
     def _u_rows(self, cols: np.ndarray) -> np.ndarray:
         """u of rows of θ that this call may overwrite."""
         np.clip(cols, self._tmin, self._tmax, out=cols)
-        s2 = np.clip(cols, 0.0, math.inf)                # maximum(cols, 0) but for the sign of a zero,
+        s2 = _at_least(cols, 0.0)                        # maximum(cols, 0) but for the sign of a zero,
         s2 *= 0.5 * DEG2RAD                              # which squaring the tangent drops
         np.tan(s2, out=s2)                               # sin²(θ/2) = tan²/(1 + tan²): numpy's tan is
         s2 *= s2                                         # SIMD, its sin is not (8x slower here)
@@ -196,7 +212,7 @@ class Kinematics:
         q /= root                                        # chord shortening
         q *= self._inv_rate
         q += self._u0
-        np.clip(q, -math.inf, 1.0, out=q)                # never an ulp beyond 1 ...
+        _at_most(q, 1.0)                                 # never an ulp beyond 1 ...
         np.copyto(q, 1.0, where=cols >= self._tmax)      # ... and θ_max is u = 1 exactly
         ext = cols / self._tdiv
         np.subtract(1.0, ext, out=ext)
