@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from floats import U_TOL, assert_close
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -212,3 +213,45 @@ def test_track_lays_segments_end_to_end_and_holds_its_ends() -> None:
     assert track.at(3.5) == 0.1 and track.at(99.0) == 0.1
     ts = np.linspace(-1.0, 5.0, 601)
     assert np.max(np.abs(track.many(ts) - np.array([track.at(float(t)) for t in ts]))) <= 1e-12
+
+
+def _any_segment(rng: np.random.Generator, kind: int) -> curves.Segment:
+    """A segment of each kind, with values that leave [0, 1] now and then (the clamp must act)."""
+    d = float(rng.choice([0.1, 0.5, 1.0, 1.3, 1.0 / 3.0]))
+    a, b = float(rng.uniform(-0.2, 1.2)), float(rng.uniform(-0.2, 1.2))
+    makers = [
+        lambda: curves.Hold(float(rng.choice([0.0, 0.5, 1.2, -0.1])), d),
+        lambda: curves.LinearTo(a, b, d),
+        lambda: curves.ExpTo(a, b, d, float(rng.uniform(0.05, 3.0))),
+        lambda: curves.LogTo(a, b, d, float(rng.uniform(0.05, 3.0))),
+        lambda: curves.PowerTo(a, b, d, float(rng.uniform(0.2, 3.0))),
+        lambda: curves.CosineTo(a, b, d, float(rng.choice([0.5, 1.0, 0.3]))),
+        lambda: curves.SineTo(a, b, d, float(rng.choice([0.25, 0.5, 0.3]))),
+        lambda: curves.PaperLinear(a, float(rng.uniform(-1.0, 1.0)), d),
+        lambda: curves.Periodic(bool(rng.integers(2)), 0.5, 0.7, float(rng.uniform(0.1, 2.0)), 0.3, d),
+    ]
+    if kind == len(makers):
+        xs = [0.0, *np.cumsum(rng.uniform(0.05, 0.5, int(rng.integers(1, 5)))).tolist()]
+        return curves.Keyframes(xs, rng.uniform(-0.2, 1.2, len(xs)).tolist())
+    return makers[kind]()
+
+
+def test_sorted_track_path_matches_the_unsorted_one_and_the_tick_path() -> None:
+    """``Track.many`` on sorted times (segments written in place, the row clamped once, keyframe
+    intervals as slices) gives what the general path and ``at`` give, at every segment boundary,
+    keyframe knot and the ends, with the clamp to [0, 1] and the exact ends of cosine and sine."""
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        segs = [_any_segment(rng, int(rng.integers(10))) for _ in range(int(rng.integers(1, 7)))]
+        track = curves.Track(segs)
+        knots = [start + x for start, seg in zip(track.starts, segs, strict=True)
+                 if isinstance(seg, curves.Keyframes) for x in seg.xs]
+        edges = np.array([*track.starts, track.end, *knots])
+        ts = np.sort(np.concatenate([np.linspace(-0.3, track.end + 0.3, 701), edges,
+                                     np.nextafter(edges, -1.0), np.nextafter(edges, 10.0)]))
+        fast = track.many(ts, ascending=True)
+        general = track.many(ts[::-1].copy())[::-1]
+        scalar = np.array([track.at(float(t)) for t in ts])
+        assert_close(fast, general, U_TOL, "sorted vs general path")
+        assert_close(fast, scalar, 1e-12, "sorted path vs at()")
+        assert fast.min() >= 0.0 and fast.max() <= 1.0
