@@ -83,7 +83,7 @@ def minimize_bounded(f: Callable[[float], float], lo: float, hi: float, xatol: f
             if fu <= fw or w == x:
                 v, fv = w, fw
                 w, fw = u, fu
-            elif fu <= fv or v == x or v == w:
+            elif fu <= fv or v in (x, w):
                 v, fv = u, fu
         m = 0.5 * (a + b)
         tol = SQRT_EPS * abs(x) + xatol / 3.0
