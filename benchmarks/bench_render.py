@@ -9,10 +9,12 @@ with the ratio. Run: .venv/bin/python benchmarks/bench_render.py
 from __future__ import annotations
 
 import argparse
+import inspect
 import io
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 from machine import StealMeter, describe
 
@@ -79,6 +81,11 @@ def main() -> None:
     hand = load_hand(args.hand)
     g = parse_gesture(yamlio.loads(sixty_second_gesture(hand.channels), "bench60.yaml"), "bench60.yaml", hand)
     pose = Pose(hand, g.given)
+    # The first render of a process also pays for its fresh memory (page faults of ~30 MB of
+    # arrays); the best of several below reuses what the process's heap keeps.
+    c0 = time.process_time()
+    render(g, pose, rate=args.rate)
+    first_cpu = time.process_time() - c0
     t = time_grid(g.duration, args.rate)
     n = len(t)
     joint_samples = n * len(hand.channels)
@@ -90,8 +97,10 @@ def main() -> None:
     U = g.sample_rows(t)
     D = pose.desired_rows(U)
     TH, _ = pose.constrain_rows(D)
+    into = np.empty_like(U)                 # render() samples into its own buffer (trees before issue 29: not)
+    takes_out = "out" in inspect.signature(g.sample_rows).parameters
     stages = {
-        "sample curves (sample_rows)": lambda: g.sample_rows(t),
+        "sample curves (sample_rows)": lambda: g.sample_rows(t, out=into) if takes_out else g.sample_rows(t),
         "kinematics + dip rule": lambda: pose.desired_rows(U),
         "constraints": lambda: pose.constrain_rows(D),
         "back to u (u_from_theta_rows)": lambda: pose.u_from_theta_rows(TH),
@@ -113,6 +122,8 @@ def main() -> None:
     # CPU time: what a shared machine's other processes take from the wall time does not count
     print(f"{'render() total, CPU time':34s} {cpu * 1e3:9.1f} ms {joint_samples / cpu / 1e6:18.1f}   "
           f"(issue 29, >= 30.0: {'met' if joint_samples / cpu >= 30e6 else 'NOT met'}); {describe(meter)}")
+    print(f"{'render(), first call, CPU time':34s} {first_cpu * 1e3:9.1f} ms {joint_samples / first_cpu / 1e6:18.1f}   "
+          f"(its fresh memory's page faults included)")
 
     # The same work through the scalar tick path, on a 2 s slice, scaled to the whole gesture.
     sl = t[: int(2 * args.rate)]
