@@ -933,9 +933,12 @@ class RecordingFit:
 def channel_theta_of_u(kinematics: Kinematics | MixedKinematics, index: int, u0: np.ndarray) -> ThetaOfU:
     """The exact u → θ map of one channel: that joint's own kinematics, the same formula on one row
     (``u0``, the other channels' values, does not enter: each joint's angle is its own u's)."""
+    from controller.model.kinematics import Kinematics
     from controller.model.linear import make_kinematics
 
     one = make_kinematics([kinematics.joints[index]])
+    if isinstance(one, Kinematics):
+        return one.theta_deg_of_one()      # the same values, at a fraction of the calls' cost
 
     def theta_of_u(u: np.ndarray) -> np.ndarray:
         return np.asarray(one.theta_deg_rows(np.asarray(u, dtype=float)[None, :]), dtype=float)[0]

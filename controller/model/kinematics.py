@@ -27,7 +27,7 @@ Two paths with the same formulas in the same order: vectorized numpy (``theta_de
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -229,6 +229,28 @@ class Kinematics:
         if np.isnan(cols).any():
             raise ValueError(f"{what} contains NaN")
         return arr, cols
+
+    def theta_deg_of_one(self) -> Callable[[np.ndarray], np.ndarray]:
+        """θ (deg) of a 1-D array of u, for a one-joint model: ``_theta_rows``' steps on the joint's
+        constants as floats, as calls that allocate (cheaper than ``out=`` on the few values the
+        fitter judges ~10^5 times), hence the same values. No NaN check: the caller's values are its
+        own model's. (The first clamp is maximum/minimum instead of clip; the sign of a zero it picks
+        reaches no output: every later step subtracts from it or compares it.)"""
+        if len(self.joints) != 1:
+            raise ValueError("theta_deg_of_one needs a model of one joint")
+        u0, rate, two_ell0, inv4ab, tmin, tmax = self._tick[0]
+        scale = 2.0 * RAD2DEG
+        maximum, minimum, sqrt, arcsin, copyto = np.maximum, np.minimum, np.sqrt, np.arcsin, np.copyto
+
+        def theta(u: np.ndarray) -> np.ndarray:
+            cols = minimum(maximum(u, 0.0), 1.0)
+            d = maximum(cols - u0, 0.0) * rate
+            q = minimum((two_ell0 - d) * d * inv4ab, 1.0)
+            q = minimum(arcsin(sqrt(q)) * scale, tmax)
+            copyto(q, tmax, where=cols >= 1.0)
+            copyto(q, (u0 - cols) / u0 * tmin, where=cols < u0)
+            return q
+        return theta
 
     def _own_rows(self, values: np.ndarray, what: str) -> np.ndarray:
         """A (15, M) float copy of ``values`` to compute in, checked for shape and NaN."""

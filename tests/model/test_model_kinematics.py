@@ -267,3 +267,19 @@ def test_inverse_is_exact_on_random_loaded_hands(text, u):
     p, q = finger.attach_ratio[0]
     assert mcp.a_mm == finger.s_mm and mcp.b_mm == pytest.approx(finger.bones_mm[0] * p / (p + q))
     assert sum(finger.bones_mm) == pytest.approx(finger.length_mm)
+
+
+def test_one_joint_theta_is_the_rows_path() -> None:
+    """``theta_deg_of_one`` (the fitter's small-array path) gives ``theta_deg_rows``' angles for every
+    joint of the default hand, at the ends, at u0, beyond [0, 1] and at -0.0."""
+    hand = load_hand(default_hand_path())
+    rng = np.random.default_rng(4)
+    u = np.concatenate([rng.uniform(-0.3, 1.3, 200), [0.0, -0.0, 1.0, 1.0 - 1e-16, 0.5]])
+    for joint in hand.kinematics.joints:
+        one = Kinematics([joint])
+        u_all = np.concatenate([u, [joint.u0, np.nextafter(joint.u0, 0.0)]])
+        fast = one.theta_deg_of_one()(u_all)
+        assert_close(fast, one.theta_deg_rows(u_all[None, :])[0], THETA_TOL_DEG, "one joint vs rows")
+        assert fast.min() >= joint.theta_min_deg and fast.max() <= joint.theta_max_deg
+    with pytest.raises(ValueError, match="one joint"):
+        hand.kinematics.theta_deg_of_one()
