@@ -212,7 +212,8 @@ class Segment:
         this call may overwrite (a sorted track's slice: ``t − start`` of a time at or after the start
         is never negative nor -0.0, so ``many``'s lower clamp of t has nothing to do); ``Track.many``
         clamps its whole row after its segments, the same values as ``many``."""
-        np.minimum(x, self.duration, out=x)
+        if x[-1] > self.duration:                # sorted: only a slice that runs past the end is held
+            np.minimum(x, self.duration, out=x)
         self._raw_into(x, out)
 
     def _raw_in_range(self, t: np.ndarray) -> np.ndarray:
@@ -767,9 +768,10 @@ class Keyframes(Segment):
         for k, (x0, h, y0, y1, m0, m1) in enumerate(self._pieces):
             a, b = cuts[k], cuts[k + 1]
             if b > a:
+                # x0 ≤ t ≤ the interval's end here, so s = (t − x0)/h is in [+0, 1] as rounded (rounding
+                # is monotone and h is the end minus x0 as rounded): raw_many's clamp of s has nothing to do
                 s = np.subtract(t[a:b], x0)
                 s /= h
-                np.minimum(s, 1.0, out=s)            # s ≥ +0 here (t ≥ x0): raw_many's clamp of s
                 out[a:b] = _hermite(s, h, y0, y1, m0, m1)
         out[int(np.searchsorted(t, self.xs[-1], side="left")):] = self.ys[-1]
         out[:int(np.searchsorted(t, 0.0, side="right"))] = self.ys[0]
