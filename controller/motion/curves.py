@@ -44,13 +44,14 @@ def w_linear(s: np.ndarray, q: float) -> np.ndarray:
     return s
 
 
-def w_exp(s: np.ndarray, k: float) -> np.ndarray:
-    # e^{k(s−1)}·expm1(−ks)/expm1(−k): exact at both ends, cannot overflow.
-    return np.exp(k * (s - 1.0)) * (np.expm1(-k * s) / float(np.expm1(-k)))
+def w_exp(s: np.ndarray, k: float, den: float | None = None) -> np.ndarray:
+    # e^{k(s−1)}·expm1(−ks)/expm1(−k): exact at both ends, cannot overflow. ``den``: expm1(−k) as
+    # numpy computes it, if the caller keeps it.
+    return np.exp(k * (s - 1.0)) * (np.expm1(-k * s) / (float(np.expm1(-k)) if den is None else den))
 
 
-def w_log(s: np.ndarray, k: float) -> np.ndarray:
-    return np.log1p(k * s) / float(np.log1p(k))
+def w_log(s: np.ndarray, k: float, den: float | None = None) -> np.ndarray:
+    return np.log1p(k * s) / (float(np.log1p(k)) if den is None else den)
 
 
 def w_power(s: np.ndarray, p: float) -> np.ndarray:
@@ -206,18 +207,22 @@ class Segment:
         np.clip(v, 0.0, 1.0, out=v)
         return v
 
-    def many_local(self, x: np.ndarray, out: np.ndarray) -> None:
-        """:meth:`many` into ``out`` for local times ``x`` ≥ +0 that this call may overwrite (a sorted
-        track's slice: ``t − start`` of a time at or after the start is never negative nor -0.0, so
-        ``many``'s lower clamp of t has nothing to do). The same values as ``many``."""
-        np.minimum(x, self.duration, out=x)
-        v = self._raw_in_range(x)
-        np.maximum(v, 0.0, out=v)
-        np.minimum(v, 1.0, out=out)
+    def raw_local(self, x: np.ndarray, out: np.ndarray) -> None:
+        """The formula, not yet clamped to [0, 1], into ``out`` for sorted local times ``x`` ≥ +0 that
+        this call may overwrite (a sorted track's slice: ``t − start`` of a time at or after the start
+        is never negative nor -0.0, so ``many``'s lower clamp of t has nothing to do); ``Track.many``
+        clamps its whole row after its segments, the same values as ``many``."""
+        if x[-1] > self.duration:                # sorted: only a slice that runs past the end is held
+            np.minimum(x, self.duration, out=x)
+        self._raw_into(x, out)
 
     def _raw_in_range(self, t: np.ndarray) -> np.ndarray:
         """``raw_many`` for t already in [+0, duration], as a fresh array."""
         return self.raw_many(t)
+
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        """``_raw_in_range`` into ``out`` (t sorted, in [+0, duration], ours to overwrite)."""
+        out[...] = self._raw_in_range(t)
 
     @property
     def shape_name(self) -> str:
@@ -260,6 +265,9 @@ class Hold(Segment):
     def raw_many(self, t: np.ndarray) -> np.ndarray:
         return np.full(t.shape, self.value)
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        out[...] = self.value
+
 
 # --------------------------------------------------------------------------------------------------
 # End-point forms: (1 - w(s)) * a + w(s) * b, s = t / duration.
@@ -289,13 +297,18 @@ class EndpointSegment(Segment):
         # t in [+0, duration]: s = t / duration is in [+0, 1] already (a correctly rounded quotient)
         return self._from_s(t / self.duration, t)
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        self._mix(self.w_many(np.divide(t, self.duration, out=t)), out)
+
     def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-        w = self.w_many(s)                       # s itself or a fresh array: both ours to overwrite
-        out = 1.0 - w
-        out *= self.a
+        return self._mix(self.w_many(s))         # s itself or a fresh array: both ours to overwrite
+
+    def _mix(self, w: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """(1 − w)·a + w·b, in this order, into ``out`` if given (``w`` is overwritten)."""
+        one_minus = 1.0 - w
+        one_minus *= self.a
         w *= self.b
-        out += w                                 # (1 − w)·a + w·b, in this order
-        return out
+        return np.add(one_minus, w, out=out)
 
 
 class LinearTo(EndpointSegment):
@@ -326,13 +339,14 @@ class ExpTo(EndpointSegment):
     Written as ``e^{k(s−1)}·expm1(−ks)/expm1(−k)``, which is exact at both ends and cannot overflow.
     """
 
-    __slots__ = ("den", "k")
+    __slots__ = ("_den_np", "den", "k")
     shape = "exp"
 
     def __init__(self, a: float, b: float, duration: float, tau: float) -> None:
         super().__init__(a, b, duration)
         self.k = self.duration / float(tau)
         self.den = math.expm1(-self.k)
+        self._den_np = float(np.expm1(-self.k))   # the vectorized path's (numpy's expm1, not libm's)
 
     def raw(self, t: float) -> float:
         k = self.k
@@ -350,19 +364,20 @@ class ExpTo(EndpointSegment):
         return raw
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return w_exp(s, self.k)
+        return w_exp(s, self.k, self._den_np)
 
 
 class LogTo(EndpointSegment):
     """Fast then slow (eq. 7 by its end points): ``w = ln(1 + ks)/ln(1 + k)``, ``k = duration/β``."""
 
-    __slots__ = ("den", "k")
+    __slots__ = ("_den_np", "den", "k")
     shape = "log"
 
     def __init__(self, a: float, b: float, duration: float, beta: float) -> None:
         super().__init__(a, b, duration)
         self.k = self.duration / float(beta)
         self.den = math.log1p(self.k)
+        self._den_np = float(np.log1p(self.k))    # the vectorized path's (numpy's log1p, not libm's)
 
     def raw(self, t: float) -> float:
         w = math.log1p(self.k * (t / self.duration)) / self.den
@@ -377,7 +392,7 @@ class LogTo(EndpointSegment):
         return raw
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
-        return w_log(s, self.k)
+        return w_log(s, self.k, self._den_np)
 
 
 class PowerTo(EndpointSegment):
@@ -458,6 +473,12 @@ class CosineTo(EndpointSegment):
             out[t >= self.duration] = self.exact_end
         return out
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        end = None if self.exact_end is None else int(np.searchsorted(t, self.duration, side="left"))
+        super()._raw_into(t, out)
+        if end is not None:
+            out[end:] = self.exact_end           # t sorted: the times at the end are a tail
+
 
 class SineTo(EndpointSegment):
     """Sine by its end points: ``w = sin 2πns`` with ``n`` cycles.
@@ -515,6 +536,12 @@ class SineTo(EndpointSegment):
         if self.exact_end is not None:
             out[t >= self.duration] = self.exact_end
         return out
+
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        end = None if self.exact_end is None else int(np.searchsorted(t, self.duration, side="left"))
+        super()._raw_into(t, out)
+        if end is not None:
+            out[end:] = self.exact_end           # t sorted: the times at the end are a tail
 
 
 # --------------------------------------------------------------------------------------------------
@@ -635,6 +662,13 @@ class Periodic(Segment):
         x = self.omega * t + self.phase
         return self.center + self.amplitude * (np.cos(x) if self.use_cos else np.sin(x))
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        x = np.multiply(t, self.omega, out=t)    # raw_many's steps, in place
+        x += self.phase
+        (np.cos if self.use_cos else np.sin)(x, out=x)
+        x *= self.amplitude
+        np.add(x, self.center, out=out)
+
     def critical_times(self) -> list[float]:
         # Extremes where x = omega*t + phase hits a multiple of π (cos) or π/2 + jπ (sin).
         offset = 0.0 if self.use_cos else 0.5 * math.pi
@@ -727,6 +761,21 @@ class Keyframes(Segment):
         out = np.where(t >= xs[-1], self.ys[-1], out)
         return np.where(t <= 0.0, self.ys[0], out)
 
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        # t sorted: the times of each interval are a slice, evaluated with that interval's numbers
+        # (raw_many's formula, without its gathers and selects)
+        cuts = [0, *np.searchsorted(t, self._xs[1:-1], side="left").tolist(), t.shape[0]]
+        for k, (x0, h, y0, y1, m0, m1) in enumerate(self._pieces):
+            a, b = cuts[k], cuts[k + 1]
+            if b > a:
+                # x0 ≤ t ≤ the interval's end here, so s = (t − x0)/h is in [+0, 1] as rounded (rounding
+                # is monotone and h is the end minus x0 as rounded): raw_many's clamp of s has nothing to do
+                s = np.subtract(t[a:b], x0)
+                s /= h
+                out[a:b] = _hermite(s, h, y0, y1, m0, m1)
+        out[int(np.searchsorted(t, self.xs[-1], side="left")):] = self.ys[-1]
+        out[:int(np.searchsorted(t, 0.0, side="right"))] = self.ys[0]
+
     def raw_range(self) -> tuple[float, float, float, float]:
         # No overshoot: the curve's extremes are its knots.
         i_lo = min(range(len(self.ys)), key=self.ys.__getitem__)
@@ -799,13 +848,20 @@ class Track:
         elif ascending:
             # Segment i covers [start_i, start_i+1): on sorted times that is one slice per segment,
             # and so are the times past the end and up to 0 (the ends' values, as below).
+            # Each segment writes its formula; one clamp to [0, 1] of the row then does what each
+            # segment's ``many`` would (the same maximum and minimum, element by element).
             edges = [*np.searchsorted(t, self._starts, side="left").tolist(), t.shape[0]]
             for i, seg in enumerate(self.segments):
                 a, b = edges[i], edges[i + 1]
                 if b > a:
-                    seg.many_local(t[a:b] - self.starts[i], out[a:b])
-            out[int(np.searchsorted(t, self.end, side="left")):] = self.end_value
-            out[:int(np.searchsorted(t, 0.0, side="right"))] = self.start_value
+                    seg.raw_local(t[a:b] - self.starts[i], out[a:b])
+            first = int(np.searchsorted(t, 0.0, side="right"))
+            after = int(np.searchsorted(t, self.end, side="left"))
+            written = out[first:after]
+            written += 0.0                         # minimum(maximum(v, 0), 1) as one clip (Segment.many)
+            np.clip(written, 0.0, 1.0, out=written)
+            out[after:] = self.end_value
+            out[:first] = self.start_value
             return out
         else:
             idx = np.searchsorted(self._starts, t, side="right") - 1

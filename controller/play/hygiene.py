@@ -7,7 +7,9 @@ XC430 wrist; EEPROM, so kept across power-up); a vendor tool may have changed th
 level. Those are every register a calibration writes besides goals and torque (it leaves the
 current limit, the position limits, the drive mode and the return delay alone). ``check_servo_modes``
 reads every servo's operating mode, its force limit and its status return level and restores what
-the hand expects — position mode, the full force limit, replies to every instruction — with torque
+the hand expects — position mode (extended position for a 1:1 Dynamixel servo, whose calibrated
+range may lie outside one turn: controller/play/frame.py), the full force limit, replies to every
+instruction — with torque
 off for the EEPROM writes and one line per change. With ``bus: {write_eeprom: false}`` in the hand
 config an EEPROM change is refused instead, with the fix. ``play``, ``session`` and ``calibrate``
 run it when they open the bus (``controller.play.target.target_bus``), ``handctl torque off`` once
@@ -16,7 +18,7 @@ the servos are limp.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -52,17 +54,22 @@ class ModeFix:
     wanted: int
     eeprom: bool
     text: str            # "servo 3 was in current-based position mode (5), set back to position mode (3)"
+    mode: OperatingMode = OperatingMode.POSITION    # the mode an OPERATING_MODE fix sets
 
 
 def check_servo_modes(bus: Bus, ids: Sequence[int] | None = None, write_eeprom: bool = True,
-                      say: Callable[[str], None] | None = None) -> list[ModeFix]:
+                      say: Callable[[str], None] | None = None,
+                      modes: Mapping[int, OperatingMode] | None = None) -> list[ModeFix]:
     """Restore every listed servo's operating mode, force limit and status return level (see the
-    module docstring); ``say`` gets one line per change. A bus without registers (a dry run) has
-    nothing to check. UserError if an EEPROM change is needed but ``write_eeprom`` is off."""
+    module docstring); ``say`` gets one line per change. ``modes``: the mode play expects of a servo
+    where it is not position mode (1:1 servos run in extended position, controller/play/frame.py).
+    A bus without registers (a dry run) has nothing to check. UserError if an EEPROM change is
+    needed but ``write_eeprom`` is off."""
     if not isinstance(bus, SdkBus):     # a dry run or an emulated line without registers
         return []
     ids = list(ids) if ids is not None else list(bus.ids)
-    fixes = [fix for sid in ids for fix in _differences(bus, sid)]
+    wanted = modes or {}
+    fixes = [fix for sid in ids for fix in _differences(bus, sid, wanted.get(sid, OperatingMode.POSITION))]
     if not fixes:
         return []
     eeprom = [f for f in fixes if f.eeprom]
@@ -78,11 +85,11 @@ def check_servo_modes(bus: Bus, ids: Sequence[int] | None = None, write_eeprom: 
     return fixes
 
 
-def _differences(bus: SdkBus, sid: int) -> list[ModeFix]:
+def _differences(bus: SdkBus, sid: int, mode: OperatingMode) -> list[ModeFix]:
     model = bus.models[sid]
     table = model.table
     out: list[ModeFix] = []
-    position = table.operating_modes.get(OperatingMode.POSITION)
+    position = table.operating_modes.get(mode)
     in_current_mode = False
     if position is not None and table.has(Reg.OPERATING_MODE):
         raw = _read(bus, sid, Reg.OPERATING_MODE)
@@ -91,7 +98,8 @@ def _differences(bus: SdkBus, sid: int) -> list[ModeFix]:
             in_current_mode = found is OperatingMode.CURRENT_POSITION
             name = f"{MODE_NAMES[found]} mode" if found is not None else "an unknown mode"
             out.append(ModeFix(sid, Reg.OPERATING_MODE, raw, position, _in_eeprom(table, Reg.OPERATING_MODE),
-                               f"servo {sid} was in {name} ({raw}), set back to position mode ({position})"))
+                               f"servo {sid} was in {name} ({raw}), set back to {MODE_NAMES[mode]} mode ({position})",
+                               mode))
     if table.has(Reg.GOAL_CURRENT) and table.has(Reg.CURRENT_LIMIT) and in_current_mode:
         # only current-based modes use the goal current; leave it at the limit, as at power-up
         goal, limit = _read(bus, sid, Reg.GOAL_CURRENT), _read(bus, sid, Reg.CURRENT_LIMIT)
@@ -146,7 +154,7 @@ def _read(bus: SdkBus, sid: int, reg: Reg) -> int:
 
 def _write(bus: SdkBus, fix: ModeFix) -> None:
     if fix.reg is Reg.OPERATING_MODE:
-        bus.set_operating_mode([fix.servo_id], OperatingMode.POSITION)
+        bus.set_operating_mode([fix.servo_id], fix.mode)
     else:
         bus.write_setting(fix.servo_id, fix.reg, fix.wanted)
 
@@ -166,8 +174,8 @@ def _apply(bus: SdkBus, fixes: Sequence[ModeFix]) -> None:
 
 
 def return_delay_notes(bus: Bus, ids: Sequence[int]) -> list[str]:
-    """With EEPROM writes off: one line naming the servos whose Return Delay Time is not 0 (left as
-    it is; each reply comes that much later, which costs loop rate)."""
+    """With EEPROM writes off: one line naming the servos whose Return Delay Time is not the hand's
+    ``bus.return_delay_us`` (left as it is; a longer one costs loop rate)."""
     if not isinstance(bus, SdkBus):
         return []
     slow: dict[float, list[int]] = {}
@@ -175,7 +183,8 @@ def return_delay_notes(bus: Bus, ids: Sequence[int]) -> list[str]:
         table = bus.models[sid].table
         if table.has(Reg.RETURN_DELAY):
             raw = _read(bus, sid, Reg.RETURN_DELAY)
-            if raw:
+            if raw != bus.return_delay_units(sid):
                 slow.setdefault(raw * table.units.return_delay_us, []).append(sid)
-    return [f"servo {', '.join(map(str, sids))}: Return Delay Time is {us:g} us, left as it is "
-            f"(bus.write_eeprom is false); every reply waits that long" for us, sids in slow.items()]
+    return [f"servo {', '.join(map(str, sids))}: Return Delay Time is {us:g} us, not {bus.return_delay_us:g} us "
+            f"(bus.return_delay_us), left as it is (bus.write_eeprom is false); every reply waits that long"
+            for us, sids in slow.items()]
