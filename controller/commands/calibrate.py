@@ -11,7 +11,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import math
+import os
 import sys
+import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TextIO
 
@@ -101,8 +105,11 @@ class TerminalReporter:
         self.stdin = stdin or sys.stdin
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._inline = False
+        self._table_lines = 0              # lines of the live table on the terminal, to rewrite
+        self._table_at = -math.inf         # when the last table line went out (not a terminal)
 
     def event(self, event: Any) -> None:
+        self._table_lines = 0
         if event.kind == "progress":
             if self.tty:
                 self.stream.write(f"\r  {event.message} ({100 * (event.fraction or 0):.0f}% of the expected travel)\x1b[K")
@@ -116,12 +123,66 @@ class TerminalReporter:
         self.stream.flush()
 
     def prompt(self, message: str) -> str:
+        self._end_table()
         self.stream.write(f"{message} ")
         self.stream.flush()
-        line = self.stdin.readline()
+        line = self._readline()
         if not line:
             raise UserError("no answer on standard input (end of file)")
         return line.rstrip("\n")
+
+    def _readline(self) -> str:
+        """One line of stdin, read from its descriptor byte by byte where it has one, so that nothing
+        waits in a buffer where ``enter_pressed``'s select cannot see it."""
+        try:
+            fd = self.stdin.fileno()
+        except (AttributeError, OSError, ValueError):
+            return self.stdin.readline()
+        out = bytearray()
+        while not out.endswith(b"\n"):
+            byte = os.read(fd, 1)
+            if not byte:
+                break
+            out += byte
+        return out.decode(errors="replace")
+
+    def enter_pressed(self) -> bool:
+        """Whether a line (Enter) is waiting on stdin; never blocks where stdin has a descriptor."""
+        import select
+
+        try:
+            ready, _, _ = select.select([self.stdin.fileno()], [], [], 0)
+        except (AttributeError, OSError, ValueError):
+            ready = [True]
+        if not ready:
+            return False
+        if not self._readline():
+            raise UserError("no answer on standard input (end of file)")
+        return True
+
+    def table(self, header: str, rows: Sequence[str]) -> None:
+        """A live table: rewritten in place on a terminal, else one line a second."""
+        if self._inline:
+            self.stream.write("\n")
+            self._inline = False
+        if self.tty:
+            if self._table_lines:
+                self.stream.write(f"\x1b[{self._table_lines}A")
+            for line in (header, *rows):
+                self.stream.write(f"\r{line}\x1b[K\n")
+            self._table_lines = len(rows) + 1
+        else:
+            now = time.monotonic()
+            if now - self._table_at < 1.0:
+                return
+            self._table_at = now
+            self.stream.write("handctl: range (id channel min pos max): " + "; ".join(" ".join(r.split())
+                                                                                        for r in rows) + "\n")
+        self.stream.flush()
+
+    def _end_table(self) -> None:
+        self._table_lines = 0
+        self._table_at = -math.inf
 
 
 def run(args: argparse.Namespace) -> int:
@@ -155,13 +216,14 @@ def _calibrate(args: argparse.Namespace, endings: SignalEndings) -> int:
     options = _auto_options(args)
     setup = load_play_setup(args.hand)
     ids = parse_ids(args.ids, setup.mapping.ids) if args.ids else list(setup.mapping.ids)
-    linear = _linear_selection(setup, ids, args.manual)
+    steps = _feetech_steps(setup, ids, args)
+    linear = None if steps else _linear_selection(setup, ids, args.manual)
     out_path = args.out or str(setup.calibration_file)
     check_destination(out_path, Overwrite.REPLACE, flag="--out")   # a link there: refused before anything moves
     for note in setup.notes + [f"removed {t}, left by an interrupted write of {out_path}"
                                for t in clean_stale_temps(out_path)]:
         print(f"handctl: note: {note}", file=sys.stderr)
-    job = _Job(args, setup, ids, linear, options, TerminalReporter(), endings)
+    job = _Job(args, setup, ids, linear, options, TerminalReporter(), endings, steps)
     with target_bus(setup.hand, setup.mapping, args.port, args.protocol, args.baud) as (bus, what):
         job.announce(what)
         outcomes = job.measure(bus)
@@ -200,7 +262,13 @@ class _Job:
     options: AutoOptions
     reporter: TerminalReporter
     endings: SignalEndings
+    steps: bool = False       # a Feetech hand without force control (SCS0009) or with 1:1/coupled servos
     calibrator: BusSession | None = None
+
+    @property
+    def stops_or_exit_1(self) -> bool:
+        """Whether a servo whose ends were not found is the hand's problem (exit 1), not the bus's."""
+        return self.linear is not None or self.steps
 
     def announce(self, what: str) -> None:
         """Say what is calibrated where; unless --yes (or --manual), wait for Enter before anything moves."""
@@ -211,6 +279,7 @@ class _Job:
                                              f"{what}, {'manual' if args.manual else 'automatic'}"))
         if not args.manual and not args.yes:
             what_moves = ("group by group, to their flex and extend stops" if self.linear is not None
+                          else "one at a time, in small steps to their ends" if self.steps
                           else "one at a time, up to their flexion stops")
             self.reporter.prompt(f"The servos will move, {what_moves}. Keep the hand free "
                                  "and clear. Press Enter to start (Ctrl-C to cancel).")
@@ -232,13 +301,26 @@ class _Job:
 
     def _run(self, bus: Bus) -> list[ServoOutcome]:
         """The manual, ORCA (1:1) or reel-in routine over the selected servos."""
+        from controller.calibration.feetech_auto import StepCalibrator, StepOptions
         from controller.calibration.linear import LinearCalibrator, LinearOptions
         from controller.calibration.procedure import AutoCalibrator, ManualCalibrator
+        from controller.calibration.range_finder import RangeFinder
 
         setup, endings = self.setup, self.endings
         lo, hi = list(setup.hand.theta_min_deg), list(setup.hand.theta_max_deg)
+        if self.args.manual and self.steps:   # the live range table; torque is off throughout
+            return RangeFinder(bus, setup.mapping, self.reporter).run(self.ids)
         if self.args.manual:     # waits on the user: a stop signal unwinds it at once (torque is off)
             return ManualCalibrator(bus, setup.mapping, lo, hi, self.reporter).run(self.ids)
+        if self.steps:
+            step = StepCalibrator(bus, setup.mapping, self.reporter, lo, hi, setup.hand.channels,
+                                  StepOptions(step_ticks=self.args.speed * StepOptions.sample_s),
+                                  check_stop=endings.check)
+            endings.settle()
+            self.calibrator = step
+            outcomes = step.run(self.ids)
+            endings.check()
+            return outcomes
         if self.linear is not None:   # ORCA's routine; the same endings as below
             linear_cal = LinearCalibrator(bus, setup.mapping, self.reporter, check_stop=endings.check)
             endings.settle()    # before it is the calibrator to read back: a signal from here waits for its pauses
@@ -261,13 +343,13 @@ class _Job:
         from controller.calibration.procedure import merged_calibration
         from controller.transmission.calibration_file import save_calibration
 
-        setup, linear = self.setup, self.linear
+        setup, hand_fails = self.setup, self.stops_or_exit_1
         method = "manual" if self.args.manual else "auto"
         cal, kept = merged_calibration(setup.calibration, outcomes, method, setup.hand.name)
         failed = [o for o in outcomes if not o.ok]
-        if linear is not None and len(failed) == len(outcomes) and not any(o.bus_fault for o in failed):
+        if hand_fails and len(failed) == len(outcomes) and not any(o.bus_fault for o in failed):
             raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
-        if cal is None and linear is not None and not any(o.bus_fault for o in failed):
+        if cal is None and hand_fails and not any(o.bus_fault for o in failed):
             raise UserError(f"nothing written to {out_path}: " + "; ".join(o.message for o in failed))
         if cal is None:
             raise BusFault("calibration incomplete and no old entry to keep, so " + out_path + " is not written: "
@@ -279,7 +361,7 @@ class _Job:
             raise UserError(f"cannot write {out_path}: {err.strerror}") from None
         print(f"handctl: wrote {out_path} ({len(outcomes) - len(failed)} of {len(outcomes)} servo(s) measured)",
               file=sys.stderr)
-        if failed and linear is not None and not any(o.bus_fault for o in failed):   # no stops found: exit 1
+        if failed and hand_fails and not any(o.bus_fault for o in failed):   # no stops found: exit 1
             raise UserError(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
                             + "; ".join(o.message for o in failed))
         if failed:
@@ -297,6 +379,17 @@ def _file_header(setup: PlaySetup, method: str, kept: list[int]) -> str:
     if kept:
         header += f"\nServo(s) {', '.join(map(str, kept))} could not be calibrated and keep their previous values."
     return header
+
+
+def _feetech_steps(setup: PlaySetup, ids: list[int], args: argparse.Namespace) -> bool:
+    """Whether the selected servos take the Feetech routines (controller/calibration/feetech_auto.py,
+    range_finder.py): a Feetech hand without a torque limit register (SCS0009) or with 1:1 or coupled
+    servos; ``--manual`` on any Feetech hand is the live range table."""
+    from controller.calibration.feetech_auto import uses_step_calibration
+
+    protocol = args.protocol or setup.bus.protocol
+    chosen = [s for s in setup.mapping.specs if s.id in ids]
+    return protocol == "feetech" and (args.manual or uses_step_calibration(chosen, protocol))
 
 
 def _linear_selection(setup: Any, ids: list[int], manual: bool) -> list[list[Any]] | None:
