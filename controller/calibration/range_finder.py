@@ -87,17 +87,29 @@ class RangeFinder:
                              "table shows the range seen; press Enter to start, and Enter again when done.")
         start = self._positions(ids)
         tracks = {sid: Track(specs[sid], self._resolution(specs[sid]), p, p, p) for sid, p in start.items()}
-        self._show(tracks)
-        while not self.reporter.enter_pressed():
-            time.sleep(self.options.sample_s)
-            for sid, p in self._positions(ids).items():
-                tracks[sid].update(p)
+        try:
             self._show(tracks)
-        self._show(tracks)
+            while not self.reporter.enter_pressed():
+                time.sleep(self.options.sample_s)
+                for sid, p in self._positions(ids).items():
+                    tracks[sid].update(p)
+                self._show(tracks)
+            self._show(tracks)
+        finally:
+            self._limp_all()
         outcomes = [self._judge(tracks[sid], zeros.get(sid)) for sid in ids]
         for o in outcomes:
             self.reporter.event(CalEvent("found" if o.ok else "problem", o.message, o.servo_id, 1.0))
         return outcomes
+
+    def _limp_all(self) -> None:
+        """Every servo limp at the end, whatever torqued one meanwhile (read back by the caller)."""
+        from controller.bus.base import BusError
+
+        try:
+            self.bus.set_torque(list(self.mapping.ids), False)
+        except BusError:
+            pass      # the port or a servo is gone: the caller says so
 
     def _positions(self, ids: Sequence[int]) -> dict[int, int]:
         from controller.bus.base import BusError, PortVanished
