@@ -283,3 +283,44 @@ def test_lerobots_own_calibration_json_in_the_calibration_dir_is_the_one_used(tm
         assert robot.send_action({"index.mcp.pos": 30.0})["index.mcp.pos"] == 30.0
     finally:
         robot.disconnect()
+
+
+@pytest.mark.timeout(400)
+def test_calibrate_on_hopejr_stores_lerobots_json_and_reads_it_back(tmp_path: Path) -> None:
+    """A Feetech hand with LeRobot names: ``calibrate()`` runs handctl's SCS0009 routine on every servo
+    (the coupled pip+dip ones too) and stores LeRobot's own JSON, ``<calibration_dir>/<id>.json``, which
+    the next robot of that id reads back (with handctl's file of the same run for the open hand)."""
+    import json
+
+    from lerobot.motors import MotorCalibration
+
+    from controller.transmission.calibration_file import load_calibration
+
+    robot = make_robot(hand="hopejr-right", id="my-jr", calibration_dir=tmp_path)
+    assert robot.calibration_file() is None
+    robot.connect(calibrate=False)
+    try:
+        robot.calibrate()
+        assert robot.is_connected
+        assert robot.send_action({"index.pip.pos": 40.0})["index.pip.pos"] == 40.0
+    finally:
+        robot.disconnect()
+    stored = tmp_path / "my-jr.json"
+    doc = json.loads(stored.read_text(encoding="utf-8"))
+    names = {spec.lerobot_name: spec.id for spec in robot.setup.mapping.specs}
+    assert list(doc) == list(names) and all(doc[n]["id"] == sid for n, sid in names.items())
+    assert all(set(e) == {"id", "drive_mode", "homing_offset", "range_min", "range_max"} for e in doc.values())
+    assert doc["ring_pip_dip"]["drive_mode"] == 1 and doc["index_pip_dip"]["drive_mode"] == 0
+    assert set(robot.calibration) == set(names) and isinstance(robot.calibration["thumb_cmc"], MotorCalibration)
+    measured = load_calibration(tmp_path / "my-jr.handctl.yaml", robot.servo_ids)
+    assert measured.method == "auto"
+    for name, sid in names.items():      # the JSON is that measurement's limits
+        assert (doc[name]["range_min"], doc[name]["range_max"]) == (measured.servos[sid].min_ticks,
+                                                                   measured.servos[sid].max_ticks)
+    again = make_robot(hand="hopejr-right", id="my-jr", calibration_dir=tmp_path)
+    assert again.calibration_file() == str(tmp_path / "my-jr.handctl.yaml") and again.is_calibrated
+    doc["thumb_cmc"]["range_min"] += 5           # re-made by LeRobot's own tools: the JSON alone counts
+    stored.write_text(json.dumps(doc, indent=4), encoding="utf-8")
+    edited = make_robot(hand="hopejr-right", id="my-jr", calibration_dir=tmp_path)
+    assert edited.calibration_file() == str(stored)
+    assert edited.setup.calibration.servos[1].min_ticks == doc["thumb_cmc"]["range_min"]

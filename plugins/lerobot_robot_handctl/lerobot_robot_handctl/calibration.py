@@ -1,10 +1,18 @@
 """``HandctlRobot.calibrate()``: handctl's own calibration, run on the robot's hand and port.
 
-``handctl calibrate`` measures one kind of servo per run (tendon servos reeled to their flexion
-stops, 1:1 servos driven to their hard stops); a hand that mixes kinds (HopeJr: 1:1 thumb servos,
-tendon flexors, coupled pip+dip servos) is measured kind by kind and the results merged into one
-file. A coupled servo's stops are not something handctl can find: it keeps the hand's entry, and the
-file's header says so. The file is handctl's calibration format (docs/play.md), written atomically.
+A Feetech hand whose servos carry LeRobot names (HopeJr) is calibrated in one `handctl calibrate`
+run, every servo included (the SCS0009 routine: small goal steps to each end, coupled pip+dip
+servos too), and stored as LeRobot's own calibration JSON (``{motor: {id, drive_mode,
+homing_offset, range_min, range_max}}``, ``controller.transmission.lerobot_calibration``) at
+LeRobot's ``<calibration_dir>/<id>.json``. LeRobot's format keeps no open-hand position, which a
+tendon servo's mapping needs: handctl's own file of the same run is kept beside it
+(``<id>.handctl.yaml``) and used only while its limits are the JSON's (``companion_of``).
+
+Any other hand is stored in handctl's calibration format. ``handctl calibrate`` measures one kind of
+Dynamixel servo per run (tendon servos reeled to their flexion stops, 1:1 servos driven to their
+hard stops); such a hand that mixes kinds is measured kind by kind and the results merged into one
+file; a coupled servo there keeps the hand's entry, and the file's header says so. Every file is
+written atomically.
 """
 from __future__ import annotations
 
@@ -23,6 +31,43 @@ def servo_kinds(setup: Any) -> dict[str, list[int]]:
     for spec in setup.mapping.specs:
         kinds.setdefault(spec.transmission.value, []).append(int(spec.id))
     return kinds
+
+
+def stores_lerobot_json(setup: Any) -> bool:
+    """Whether this hand's calibration is stored as LeRobot's JSON: a Feetech hand naming every motor."""
+    return setup.bus.protocol == "feetech" and all(getattr(s, "lerobot_name", None) for s in setup.mapping.specs)
+
+
+def calibrate_to_lerobot(setup: Any, hand_path: str, port: str | None, out_json: Path, companion: Path) -> None:
+    """One `handctl calibrate` run on every servo into ``companion`` (handctl's file), then LeRobot's
+    JSON of it at ``out_json``; ``RuntimeError`` (one line) if the run fails."""
+    from controller.formats import safe_write
+    from controller.formats.safe_write import Overwrite
+    from controller.transmission.calibration_file import load_calibration
+    from controller.transmission.lerobot_calibration import format_lerobot, from_calibration
+
+    _run(hand_path, port, None, companion, companion)
+    measured = load_calibration(companion, setup.mapping.ids)
+    safe_write.write_text(out_json, format_lerobot(from_calibration(measured, setup.mapping.specs)),
+                          Overwrite.REPLACE)
+
+
+def companion_of(json_path: Path, companion: Path) -> bool:
+    """Whether handctl's file ``companion`` is the measurement LeRobot's ``json_path`` was written from
+    (every servo's limits the same): then its open-hand zeros and 1:1 ratios apply. A JSON edited or
+    re-made by LeRobot's own tools since is used alone."""
+    if not (json_path.is_file() and companion.is_file()):
+        return False
+    from controller.errors import UserError
+    from controller.transmission.calibration_file import load_calibration
+
+    try:
+        ours, theirs = load_calibration(companion), load_calibration(json_path)
+    except UserError:
+        return False
+    return set(ours.servos) == set(theirs.servos) and all(
+        (c.min_ticks, c.max_ticks) == (theirs.servos[sid].min_ticks, theirs.servos[sid].max_ticks)
+        for sid, c in ours.servos.items())
 
 
 def calibrate_hand(setup: Any, hand_path: str, port: str | None, out: Path) -> None:

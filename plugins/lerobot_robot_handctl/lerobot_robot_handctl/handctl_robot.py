@@ -55,15 +55,30 @@ class HandctlRobot(Robot):
         return self.calibration_dir / f"{self.id}{CALIBRATION_SUFFIX}"
 
     def calibration_file(self) -> str | None:
-        """The calibration the hand runs with: the option; else the one ``calibrate()`` stored; else
-        LeRobot's own ``<id>.json`` in the calibration directory (handctl reads LeRobot's format,
-        docs/hands.md); else None, the hand config's own."""
+        """The calibration the hand runs with: the option; else, for a Feetech hand with LeRobot names
+        (HopeJr), LeRobot's own ``<id>.json`` (handctl's file of the same run instead while its limits
+        are the JSON's: it also keeps the open hand, which LeRobot's format has no field for); else the
+        handctl file ``calibrate()`` stored, else LeRobot's ``<id>.json`` (handctl reads LeRobot's
+        format, docs/hands.md); else None, the hand config's own."""
+        from .calibration import companion_of, stores_lerobot_json
+
         if self.config.calibration is not None:
             return self.config.calibration
+        if stores_lerobot_json(self._hand_setup) and self.calibration_fpath.is_file():
+            if companion_of(self.calibration_fpath, self.handctl_calibration_fpath):
+                return str(self.handctl_calibration_fpath)
+            return str(self.calibration_fpath)
         for stored in (self.handctl_calibration_fpath, self.calibration_fpath):
             if stored.is_file():
                 return str(stored)
         return None
+
+    @cached_property
+    def _hand_setup(self) -> Any:
+        """The hand with its own calibration file: which kind of calibration it stores."""
+        from controller.play.config import load_play_setup
+
+        return load_play_setup(self.hand_path)
 
     def _load_setup(self) -> Any:
         from controller.play.config import load_play_setup
@@ -129,17 +144,24 @@ class HandctlRobot(Robot):
         """Nothing to do: handctl sets every servo's mode and limits when the hand opens."""
 
     def calibrate(self) -> None:
-        """``handctl calibrate`` on this hand (tendon servos reeled to their stops, 1:1 servos to their
-        hard stops; docs/lerobot.md), written in handctl's format to ``<calibration_dir>/<id>.handctl.yaml``;
+        """``handctl calibrate`` on this hand (docs/lerobot.md): a Feetech hand with LeRobot names
+        (HopeJr) stored as LeRobot's JSON at ``<calibration_dir>/<id>.json`` (and read back into
+        ``self.calibration``), any other in handctl's format at ``<calibration_dir>/<id>.handctl.yaml``;
         the hand then runs with it. On a real port handctl asks before anything moves."""
-        from .calibration import calibrate_hand
+        from .calibration import calibrate_hand, calibrate_to_lerobot, stores_lerobot_json
 
         was_open = self._hand is not None
         if was_open:
             self._close()
-        out = self.handctl_calibration_fpath
+        lerobot_json = stores_lerobot_json(self.setup)
+        out = self.calibration_fpath if lerobot_json else self.handctl_calibration_fpath
         try:
-            calibrate_hand(self.setup, self.hand_path, self.config.port, out)
+            if lerobot_json:
+                calibrate_to_lerobot(self.setup, self.hand_path, self.config.port, out,
+                                     self.handctl_calibration_fpath)
+                self._load_calibration()          # LeRobot's MotorCalibration of it, as its robots keep
+            else:
+                calibrate_hand(self.setup, self.hand_path, self.config.port, out)
             print(f"handctl: calibration written to {out}", file=sys.stderr)
             if self.config.calibration is not None:
                 print(f"handctl: note: this robot keeps running with --robot.calibration={self.config.calibration} "
