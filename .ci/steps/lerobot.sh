@@ -48,5 +48,15 @@ else
     echo "lerobot step: $venv built in $(( $(date +%s) - started )) s"
 fi
 # pyproject's addopts ask for pytest-xdist, which this venv does not have: one process, in order.
-# pytest's summary is the step's last line.
 HANDCTL_REQUIRE_LEROBOT=1 "$venv/bin/python" -m pytest tests/lerobot -o addopts="" -p no:cacheprovider -q -rs
+# `--units lerobot` against LeRobot's own MotorsBus arithmetic (tools/lerobot_units_check.py; a slow test of
+# the main suite, skipped there without a Python that has LeRobot): handctl's side in the main venv
+# (HANDCTL_PYTHON, default .venv, which .ci/run builds first), LeRobot's in this one. pytest's summary is the
+# step's last line.
+main_python=${HANDCTL_PYTHON:-.venv/bin/python}
+if [ ! -x "$main_python" ]; then
+    echo "lerobot step: no main venv at $main_python for the units check; set HANDCTL_PYTHON" >&2
+    exit 1
+fi
+HANDCTL_LEROBOT_PYTHON="$(cd "$venv" && pwd)/bin/python" "$main_python" -m pytest \
+    tests/hands/test_hands_lerobot_units_check.py -m slow -n 0 -p no:cacheprovider -q -rs
