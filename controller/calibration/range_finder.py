@@ -14,6 +14,7 @@ otherwise) and says when Enter was pressed (``enter_pressed``, which never block
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Sequence
@@ -106,10 +107,8 @@ class RangeFinder:
         """Every servo limp at the end, whatever torqued one meanwhile (read back by the caller)."""
         from controller.bus.base import BusError
 
-        try:
+        with contextlib.suppress(BusError):     # the port or a servo is gone: the caller says so
             self.bus.set_torque(list(self.mapping.ids), False)
-        except BusError:
-            pass      # the port or a servo is gone: the caller says so
 
     def _positions(self, ids: Sequence[int]) -> dict[int, int]:
         from controller.bus.base import BusError, PortVanished
