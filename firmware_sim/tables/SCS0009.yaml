@@ -2,7 +2,9 @@
 # position (0..1023). Values are raw register units. Words are big-endian (high byte at the lower
 # address; model number 1284 = bytes 05 04 at address 3): the byte order is this model's, set here,
 # and the evidence for it is in docs/scs0009-byte-order.md.
-# "estimate" marks values not taken from a datasheet.
+# "estimate" marks values not taken from a datasheet. The SCS series' rules: one position mode (no
+# mode register, no extended/multi-turn mode), no current sensing (no Present Current), no torque
+# limit in RAM (only the EEPROM Max Torque at 16).
 model: SCS0009
 protocol: feetech
 model_number: 1284
@@ -62,5 +64,4 @@ registers:
   present_temperature:   {addr: 63, size: 1, access: R,  area: ram,    default: 25}
   status:                {addr: 65, size: 1, access: R,  area: ram,    default: 0}
   moving:                {addr: 66, size: 1, access: R,  area: ram,    default: 0}
-  present_current:       {addr: 69, size: 2, access: R,  area: ram,    default: 0,    sign: magnitude15}
-table_size: 71
+table_size: 67          # ends at Moving (66): no Present Current (the SCS series senses no current)
