@@ -189,3 +189,63 @@ def test_manual_range_across_the_end_of_the_travel_is_refused(tmp_path: Path, mo
     last = err.strip().splitlines()[-1]
     assert "servo 1 (thumb.cmc): its reading jumped from 1020 to 5, across the end of its 0..1023 travel" in last
     assert "Traceback" not in err and not out.exists()
+
+
+def _mid_run(tmp: Path, ids: str, act) -> tuple[int, str, list[int], Path]:
+    """`calibrate` in its own process on the emulated HopeJr; ``act(emu, proc)`` once servo 1 is torqued."""
+    import signal  # noqa: F401  (act may send one)
+    import subprocess
+    import sys
+
+    out = tmp / "mid.calibration.yaml"
+    with Emulator(protocol="feetech", hand=_truth_hand(tmp)) as emu:
+        proc = subprocess.Popen([sys.executable, "-m", "controller", "calibrate", "--hand", str(HAND), "--port",
+                                 emu.port, "--out", str(out), "--ids", ids, "--yes"], cwd=ROOT,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        try:
+            deadline = time.monotonic() + 30
+            while emu.servo(1)["torque_enable"] != 1:          # stepping thumb.cmc toward its stops
+                assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+                time.sleep(0.01)
+            act(emu, proc)
+            _, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        torque = [emu.servo(i)["torque_enable"] for i in range(1, 17)]
+    return proc.returncode, err, torque, out
+
+
+def test_a_servo_lost_mid_calibration_exits_3_with_the_others_limp(tmp_path: Path) -> None:
+    code, err, torque, out = _mid_run(tmp_path, "1,3", lambda emu, proc: emu.inject("vanish:id=1"))
+    assert code == 3, err
+    assert "Traceback" not in err and "servo 1 (thumb.cmc): bus error" in err.strip().splitlines()[-1], err
+    assert load_calibration(out).servos[3].ratio_rad_per_deg is not None      # servo 3 measured and written
+    assert [t for sid, t in enumerate(torque, start=1) if sid != 1] == [0] * 15
+
+
+def test_sigterm_mid_calibration_leaves_every_servo_limp_and_writes_nothing(tmp_path: Path) -> None:
+    import signal
+
+    code, err, torque, out = _mid_run(tmp_path, "1", lambda emu, proc: proc.send_signal(signal.SIGTERM))
+    assert code == 143 and "every servo limp" in err and "nothing written" in err, err
+    assert "Traceback" not in err and torque == [0] * 16 and not out.exists()
+
+
+def test_the_live_table_is_rewritten_in_place_on_a_terminal() -> None:
+    import io
+
+    from controller.commands.calibrate import TerminalReporter
+
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    out = Tty()
+    reporter = TerminalReporter(out, io.StringIO(""))
+    reporter.table("id min pos max", ["1 10 20 30", "2 40 50 60"])
+    reporter.table("id min pos max", ["1 10 25 30", "2 40 50 61"])
+    text = out.getvalue()
+    assert text.count("\x1b[3A") == 1 and text.endswith("\r2 40 50 61\x1b[K\n")   # up 3 lines, then the rows
