@@ -77,7 +77,8 @@ class StepOptions:
 class _Sample:
     goal: int
     position: int
-    load: float          # |load|, share of rated torque
+    load: float          # |load|, share of rated torque (0 where the model reports none)
+    has_load: bool = True
 
 
 @dataclass(frozen=True)
@@ -227,7 +228,7 @@ class StepCalibrator(BusSession):
             if lagging >= o.stall_samples:
                 self._hold(sid, s.position)
                 return _End(s.position, "blocked", s.load)
-            slack = slack + 1 if toward_extension and s.load < o.slack_load else 0
+            slack = slack + 1 if toward_extension and s.has_load and s.load < o.slack_load else 0
             if slack >= o.slack_samples:
                 self._hold(sid, s.position)
                 return _End(history[-1 - o.slack_samples].position, "slack", s.load)
@@ -261,7 +262,7 @@ class StepCalibrator(BusSession):
 
     def _sample(self, sid: int, goal: int) -> _Sample:
         st = self._read_states([sid], self.options.read_attempts, self.options.sample_s)[sid]
-        return _Sample(goal, st.position, abs(st.load or 0.0))
+        return _Sample(goal, st.position, abs(st.load or 0.0), st.load is not None)
 
     # -- outcomes ------------------------------------------------------------------------------------
     def _linear_outcome(self, spec: ServoSpec, flex: _End, ext: _End) -> ServoOutcome:

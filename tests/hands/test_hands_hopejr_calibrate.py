@@ -54,21 +54,21 @@ def _check_auto(cal: dict, ids: list[int]) -> None:
     for sid in ids:
         c = cal[sid]
         if sid <= 4:
-            _near(c.min_ticks, 212 + SHIFT, 3, f"servo {sid} min")
-            _near(c.max_ticks, 812 + SHIFT, 3, f"servo {sid} max")
+            _near(c.min_ticks, 212 + SHIFT, 2, f"servo {sid} min")
+            _near(c.max_ticks, 812 + SHIFT, 2, f"servo {sid} max")
             assert c.ratio_rad_per_deg is not None
         elif sid % 3 == 2:          # radial flexors 5, 8, 11, 14
-            _near(c.zero_ticks, 300 + SHIFT, 6, f"servo {sid} zero")
-            _near(c.max_ticks, 755 + SHIFT, 6, f"servo {sid} stop")
+            _near(c.zero_ticks, 300 + SHIFT, 4, f"servo {sid} zero")
+            _near(c.max_ticks, 755 + SHIFT, 4, f"servo {sid} stop")
         elif sid % 3 == 0:          # ulnar flexors 6, 9, 12, 15 (direction -1)
-            _near(c.zero_ticks, 724 + SHIFT, 12, f"servo {sid} zero")
-            _near(c.min_ticks, 269 + SHIFT, 12, f"servo {sid} stop")
+            _near(c.zero_ticks, 724 + SHIFT, 8, f"servo {sid} zero")
+            _near(c.min_ticks, 269 + SHIFT, 8, f"servo {sid} stop")
         else:                       # pip+dip 7, 10 (13, 16 inverted)
             open_end, flexed = (212, 824) if sid in (7, 10) else (812, 200)
             lo, hi = sorted((open_end + SHIFT, flexed + SHIFT))
-            _near(c.min_ticks, lo, 8, f"servo {sid} min")
-            _near(c.max_ticks, hi, 8, f"servo {sid} max")
-            _near(c.zero_ticks, open_end + SHIFT, 8, f"servo {sid} zero")
+            _near(c.min_ticks, lo, 5, f"servo {sid} min")
+            _near(c.max_ticks, hi, 5, f"servo {sid} max")
+            _near(c.zero_ticks, open_end + SHIFT, 5, f"servo {sid} zero")
         assert c.min_ticks <= c.zero_ticks <= c.max_ticks
 
 
