@@ -7,16 +7,18 @@ ticks ahead of the present position, so the push a position loop makes of that e
 After every step the position and load are read. An end is:
 
 * a **stop**: the load climbs steeply (``steep_load_per_tick``) and keeps climbing, in single-tick
-  steps, up to ``max_load`` (the force bound), or the shaft stops following (the goal ``max_lead``
-  ahead for ``stall_samples`` samples: a blocked shaft with a load that says nothing). The stop is
-  the steep segment (tendon stretch against the stop) extrapolated back to the load the drive began
-  with, so a stiffer push does not move it. A climb that levels off again was slack being taken
-  up, not a stop: the search goes on.
+  steps, up to ``max_load`` (the force bound), or the shaft stops following under load (the goal
+  ``max_lead`` ahead for ``stall_samples`` samples with at least ``blocked_load``: a shaft that is
+  merely late, a reply that is stale, is no stop). The stop is
+  the climb (tendon or link stretch against the stop) extrapolated back to ``taut_load``, a tendon
+  just taut, so how hard the servo pushed does not move it. A climb that levels off again was slack
+  being taken up, not a stop: the search goes on.
 * **slack** (toward extension only): the load falls below ``slack_load`` for ``slack_samples``
   samples: a one-way tendon has gone slack, the joints rest on their extension stops.
 
 As soon as an end is found (or ``max_load`` is read, or the drive's time runs out) the goal is put
-back at the present position: the servo never pushes above ``max_load`` for longer than one sample.
+back at the stop (or the present position): the servo never pushes above ``max_load`` for longer than
+one sample.
 A drive is bounded in time (its travel bound at the step speed, plus ``time_margin_s``) and in
 travel (the servo's position range; a tendon servo also 1.5 × the travel its routing expects).
 
@@ -58,7 +60,9 @@ class StepOptions:
     max_lead: int = 12                 # the goal is never further than this ahead of the present position
     max_load: float = 0.6              # force bound: share of rated torque; never pushed above for > 1 sample
     steep_load_per_tick: float = 0.004  # a load rising faster than this per tick of travel: against a stop
-    stall_samples: int = 5             # the goal max_lead ahead this many samples: the shaft is blocked
+    stall_samples: int = 5             # the goal max_lead ahead this many samples ...
+    blocked_load: float = 0.3          # ... with at least this load: the shaft is blocked (not merely late)
+    taut_load: float = 0.1             # a tendon just taut: the load a stop is extrapolated back to
     slack_load: float = 0.03           # below this the tendon is slack ...
     slack_samples: int = 2             # ... for this many samples
     min_span_ticks: int = 20           # a linear/coupled servo's ends closer than this: it did not move
@@ -188,7 +192,6 @@ class StepCalibrator(BusSession):
         side = "extension" if toward_extension else "flexion"
         deadline = time.monotonic() + seconds
         first = self._sample(sid, origin)
-        ref = first.load
         history: list[_Sample] = [first]
         goal = float(origin)
         lagging = slack = 0
@@ -213,9 +216,10 @@ class StepCalibrator(BusSession):
             history.append(s)
             self.reporter.event(CalEvent("progress", f"servo {sid}: {side} at {s.position}, load {s.load:.2f}", sid,
                                          None))
-            if s.load >= o.max_load:
-                self._hold(sid, s.position)
-                return _End(self._stop_at(history, steep_from, ref), "stop", s.load)
+            if s.load >= o.max_load and (steep_from is not None or s.load > history[0].load):
+                stop = self._stop_at(history, self._climb_start(history, sign), o.taut_load)
+                self._hold(sid, stop)         # back off to the stop itself: the push ends at once
+                return _End(stop, "stop", s.load)
             prev = history[-2]
             moved = (s.position - prev.position) * sign
             rise = s.load - prev.load
@@ -224,7 +228,8 @@ class StepCalibrator(BusSession):
                     steep_from = len(history) - 2
             elif steep_from is not None and moved > 0 and rise / moved < 0.25 * o.steep_load_per_tick:
                 steep_from = None           # the climb levelled off: slack taken up, not a stop
-            lagging = lagging + 1 if (goal - s.position) * sign >= o.max_lead - 0.5 else 0
+            behind = (goal - s.position) * sign >= o.max_lead - 0.5
+            lagging = lagging + 1 if behind and (s.load >= o.blocked_load or not s.has_load) else 0
             if lagging >= o.stall_samples:
                 self._hold(sid, s.position)
                 return _End(s.position, "blocked", s.load)
@@ -237,25 +242,39 @@ class StepCalibrator(BusSession):
                 return (f"servo {sid} ({spec.channel}): no {side} stop within {seconds:.1f} s (the drive's time "
                         f"bound): the shaft is not following its goal")
 
+    def _climb_start(self, history: list[_Sample], sign: int) -> int:
+        """Where the climb that ended the drive began, read back from its end: the last sample before
+        the readings whose load rises by at least a quarter of ``steep_load_per_tick`` per tick
+        (readings that did not move say nothing and are passed over)."""
+        flat = 0.25 * self.options.steep_load_per_tick
+        i = len(history) - 1
+        while i > 0:
+            moved = (history[i].position - history[i - 1].position) * sign
+            if moved > 0 and (history[i].load - history[i - 1].load) / moved < flat:
+                break
+            i -= 1
+        return i
+
     @staticmethod
-    def _stop_at(history: list[_Sample], steep_from: int | None, ref: float) -> int:
-        """The stop: the steep segment (position against load) extrapolated to the drive's first load."""
+    def _stop_at(history: list[_Sample], steep_from: int | None, taut: float) -> int:
+        """The stop: the climb against it (position against load, readings where the shaft had reached
+        its goal) extrapolated back to ``taut``, the load of a tendon just taut; at most 40 ticks back."""
         if steep_from is None:
             return history[-1].position
-        seg = history[steep_from:]
-        if len(seg) < 3:
-            return seg[0].position if len(seg) == 2 and seg[1].position == seg[0].position else seg[-1].position
-        n = len(seg)
-        mean_l = sum(s.load for s in seg) / n
-        mean_p = sum(s.position for s in seg) / n
-        var = sum((s.load - mean_l) ** 2 for s in seg)
-        if var <= 1e-12:
-            return seg[0].position
-        slope = sum((s.load - mean_l) * (s.position - mean_p) for s in seg) / var   # ticks per unit load
-        at_ref = mean_p + slope * (ref - mean_l)
-        sign = 1 if seg[-1].position >= seg[0].position else -1
-        lo, hi = sorted((seg[0].position - sign * 40, seg[-1].position))   # back along the climb, 40 at most
-        return round(min(max(at_ref, lo), hi))
+        climb = history[steep_from + 1:]
+        fit = [s for s in climb if abs(s.goal - s.position) <= 1] or climb
+        first = climb[0].position
+        n = len(fit)
+        mean_l = sum(s.load for s in fit) / n
+        mean_p = sum(s.position for s in fit) / n
+        var = sum((s.load - mean_l) ** 2 for s in fit)
+        if n < 2 or var <= 1e-12:
+            return first              # a stiff link: the first reading against the stop is the stop
+        slope = sum((s.load - mean_l) * (s.position - mean_p) for s in fit) / var   # ticks per unit load
+        at_taut = mean_p + slope * (taut - mean_l)
+        sign = 1 if climb[-1].position >= first else -1
+        lo, hi = sorted((first - sign * 40, climb[-1].position))
+        return round(min(max(at_taut, lo), hi))
 
     def _hold(self, sid: int, position: int) -> None:
         self.bus.write_goals({sid: position})

@@ -61,14 +61,14 @@ def _check_auto(cal: dict, ids: list[int]) -> None:
             _near(c.zero_ticks, 300 + SHIFT, 4, f"servo {sid} zero")
             _near(c.max_ticks, 755 + SHIFT, 4, f"servo {sid} stop")
         elif sid % 3 == 0:          # ulnar flexors 6, 9, 12, 15 (direction -1)
-            _near(c.zero_ticks, 724 + SHIFT, 8, f"servo {sid} zero")
-            _near(c.min_ticks, 269 + SHIFT, 8, f"servo {sid} stop")
+            _near(c.zero_ticks, 724 + SHIFT, 4, f"servo {sid} zero")
+            _near(c.min_ticks, 269 + SHIFT, 4, f"servo {sid} stop")
         else:                       # pip+dip 7, 10 (13, 16 inverted)
             open_end, flexed = (212, 824) if sid in (7, 10) else (812, 200)
             lo, hi = sorted((open_end + SHIFT, flexed + SHIFT))
-            _near(c.min_ticks, lo, 5, f"servo {sid} min")
-            _near(c.max_ticks, hi, 5, f"servo {sid} max")
-            _near(c.zero_ticks, open_end + SHIFT, 5, f"servo {sid} zero")
+            _near(c.min_ticks, lo, 6, f"servo {sid} min")
+            _near(c.max_ticks, hi, 6, f"servo {sid} max")
+            _near(c.zero_ticks, open_end + SHIFT, 6, f"servo {sid} zero")
         assert c.min_ticks <= c.zero_ticks <= c.max_ticks
 
 
@@ -137,7 +137,7 @@ def _manual(tmp: Path, monkeypatch, ids: str, moves: dict[int, list[int]],
     emulated = {"model": "SCS0009", "ids": "1-16"} if bare else {"hand": _truth_hand(tmp)}
     with Emulator(protocol="feetech", **emulated) as emu:
         def user() -> None:
-            if 5 in moves:                 # a tendon servo: the open hand is asked first
+            if 5 in moves:                 # a tendon servo: the open hand is asked first (at rest: open)
                 stdin.enter()
                 time.sleep(0.3)
             stdin.enter()                  # start the table
@@ -249,3 +249,53 @@ def test_the_live_table_is_rewritten_in_place_on_a_terminal() -> None:
     reporter.table("id min pos max", ["1 10 25 30", "2 40 50 61"])
     text = out.getvalue()
     assert text.count("\x1b[3A") == 1 and text.endswith("\r2 40 50 61\x1b[K\n")   # up 3 lines, then the rows
+
+
+def _sweep(a: int, b: int, steps: int = 8) -> list[int]:
+    """From a to b and back to a, in even steps (a hand moving a joint to its end and back)."""
+    there = [round(a + (b - a) * k / steps) for k in range(steps + 1)]
+    return there + there[-2::-1]
+
+
+@pytest.mark.slow
+def test_manual_range_table_on_every_servo_then_plays_inside_the_measured_limits(tmp_path: Path, monkeypatch,
+                                                                                  capsys) -> None:
+    """The "user" moves every servo from the open hand to the emulated hand's flexion end and to its
+    extension end (the ends the automatic test finds), holding each there; then `play` keeps every
+    goal inside the ranges seen."""
+    ends, moves = {}, {}
+    for sid in range(1, 17):
+        if sid <= 4:          # 1:1: from the open hand (its zero) to one stop, then the other
+            ends[sid] = (242, 842)
+            rest = {1: 392, 2: 842, 3: 242, 4: 842}[sid]
+            moves[sid] = _sweep(rest, 242, 4) + _sweep(rest, 842, 8)
+            continue
+        if sid % 3 == 2:      # radial flexors: to the flexion stop, and paid out for the abduction
+            ends[sid] = (300 + SHIFT, 755 + SHIFT)
+        elif sid % 3 == 0:    # ulnar flexors (direction -1)
+            ends[sid] = (724 + SHIFT, 269 + SHIFT)
+        else:                 # pip+dip: from the open hand to the flexion stop
+            ends[sid] = (242, 854) if sid in (7, 10) else (842, 230)
+        a, b = ends[sid]
+        moves[sid] = _sweep(a, b) + (_sweep(a, a + (a - b) // 10, 2) if sid % 3 != 1 else [])
+    code, out, torque = _manual(tmp_path, monkeypatch, "1-16", moves, held=tuple(range(1, 17)))
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert torque == [0] * 16
+    cal = load_calibration(out).servos
+    for sid, (a, b) in ends.items():
+        lo, hi = sorted((a, b))
+        # within 15 ticks of where the "user" sent each shaft: a finger's two flexors, moved together and
+        # both held, pull on each other (the fast test above checks the extremes seen exactly)
+        assert cal[sid].min_ticks <= lo + 15 and cal[sid].max_ticks >= hi - 15, (sid, cal[sid], lo, hi)
+        assert cal[sid].min_ticks <= cal[sid].zero_ticks <= cal[sid].max_ticks
+    record = tmp_path / "record.csv"
+    with Emulator(protocol="feetech", hand=_truth_hand(tmp_path)) as emu:
+        assert main(["play", str(ROOT / "gestures" / "asl" / "v.yaml"), "--port", emu.port, "--hand", str(HAND),
+                     "--calibration", str(out), "--record", str(record)]) == 0, capsys.readouterr().err
+    with open(record, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows
+    for sid, c in cal.items():
+        goals = [int(r[f"servo{sid}.goal"]) for r in rows]
+        assert c.min_ticks <= min(goals) and max(goals) <= c.max_ticks, sid
