@@ -196,10 +196,11 @@ class StepCalibrator(BusSession):
         goal = float(origin)
         lagging = slack = 0
         steep_from: int | None = None      # index in history where the present climb began
+        refine = False                     # backed off a climb met in a coarse step: single ticks from here
         while True:
             present = history[-1]
             climbing = steep_from is not None
-            step = 1.0 if climbing else o.step_ticks
+            step = 1.0 if climbing or refine else o.step_ticks
             nxt = goal + sign * step
             if (nxt - present.position) * sign > o.max_lead:
                 nxt = present.position + sign * o.max_lead
@@ -217,7 +218,15 @@ class StepCalibrator(BusSession):
             self.reporter.event(CalEvent("progress", f"servo {sid}: {side} at {s.position}, load {s.load:.2f}", sid,
                                          None))
             if s.load >= o.max_load and (steep_from is not None or s.load > history[0].load):
-                stop = self._stop_at(history, self._climb_start(history, sign), o.taut_load)
+                if not refine and step > 1.0:     # the whole climb in one coarse step: back off, then
+                    refine = True                 # come again a tick at a time to sample it
+                    goal = float(history[-2].position)
+                    self._hold(sid, history[-2].position)
+                    self.sleep(o.sample_s)
+                    history.append(self._sample(sid, history[-2].position))
+                    steep_from = None
+                    continue
+                stop = self._stop_at(self._climb(history, sign), o.taut_load)
                 self._hold(sid, stop)         # back off to the stop itself: the push ends at once
                 return _End(stop, "stop", s.load)
             prev = history[-2]
@@ -242,26 +251,27 @@ class StepCalibrator(BusSession):
                 return (f"servo {sid} ({spec.channel}): no {side} stop within {seconds:.1f} s (the drive's time "
                         f"bound): the shaft is not following its goal")
 
-    def _climb_start(self, history: list[_Sample], sign: int) -> int:
-        """Where the climb that ended the drive began, read back from its end: the last sample before
-        the readings whose load rises by at least a quarter of ``steep_load_per_tick`` per tick
-        (readings that did not move say nothing and are passed over)."""
+    def _climb(self, history: list[_Sample], sign: int) -> list[_Sample]:
+        """The climb that ended the drive, read back from its end: the trailing readings each with more
+        load than the one before, at least a quarter of ``steep_load_per_tick`` per tick moved. A reading
+        the same as the one before it (a reply from before the servo moved) says nothing: left out."""
         flat = 0.25 * self.options.steep_load_per_tick
-        i = len(history) - 1
+        pts = [history[0]]
+        for s in history[1:]:
+            if (s.position, s.load) != (pts[-1].position, pts[-1].load):
+                pts.append(s)
+        i = len(pts) - 1
         while i > 0:
-            moved = (history[i].position - history[i - 1].position) * sign
-            if moved > 0 and (history[i].load - history[i - 1].load) / moved < flat:
+            moved = (pts[i].position - pts[i - 1].position) * sign
+            if pts[i].load - pts[i - 1].load < flat * max(moved, 1):
                 break
             i -= 1
-        return i
+        return pts[i + 1:] or pts[-1:]
 
     @staticmethod
-    def _stop_at(history: list[_Sample], steep_from: int | None, taut: float) -> int:
+    def _stop_at(climb: list[_Sample], taut: float) -> int:
         """The stop: the climb against it (position against load, readings where the shaft had reached
         its goal) extrapolated back to ``taut``, the load of a tendon just taut; at most 40 ticks back."""
-        if steep_from is None:
-            return history[-1].position
-        climb = history[steep_from + 1:]
         fit = [s for s in climb if abs(s.goal - s.position) <= 1] or climb
         first = climb[0].position
         n = len(fit)
