@@ -62,7 +62,9 @@ def register(subparsers: Any) -> None:
                    help="servos to calibrate, e.g. 4-6 or 1,3,5 (default: all); the others keep their entries")
     p.add_argument("--speed", type=float, default=300.0,
                    help=f"reel-in (Feetech: step) speed in ticks/s (default 300; {SPEED_MIN:g} to {SPEED_MAX:g})")
-    p.add_argument("--force", help="tendon tension limits to try in turn, N (default 8,12,18,26,36)")
+    p.add_argument("--tension", metavar="N,N,...",
+                   help="tendon tension limits to try in turn, N (default 8,12,18,26,36)")
+    p.add_argument("--force", action="store_true", help="replace the calibration file if it exists")
     p.add_argument("--current", type=float, default=300.0, metavar="MA",
                    help="1:1 (linear) servos: the goal current that pushes them onto their hard stops, mA "
                         f"(default 300, ORCA's; {CURRENT_MIN:g} to {CURRENT_MAX:g})")
@@ -92,13 +94,13 @@ def parse_ids(text: str, known: tuple[int, ...]) -> list[int]:
     return ids
 
 
-def _parse_force(text: str) -> tuple[float, ...]:
+def _parse_tension(text: str) -> tuple[float, ...]:
     try:
         values = tuple(float(x) for x in text.split(","))
     except ValueError:
-        raise UserError(f"--force: expected newtons separated by commas, like 8,12,18; got {text!r}") from None
+        raise UserError(f"--tension: expected newtons separated by commas, like 8,12,18; got {text!r}") from None
     if not values or any(not v > 0 for v in values) or list(values) != sorted(values):
-        raise UserError(f"--force: expected increasing positive newtons, got {text!r}")
+        raise UserError(f"--tension: expected increasing positive newtons, got {text!r}")
     return values
 
 
@@ -224,7 +226,8 @@ def _calibrate(args: argparse.Namespace, endings: SignalEndings) -> int:
     steps = _feetech_steps(setup, ids, args)
     linear = None if steps else _linear_selection(setup, ids, args.manual)
     out_path = args.out or str(setup.calibration_file)
-    check_destination(out_path, Overwrite.REPLACE, flag="--out")   # a link there: refused before anything moves
+    # an existing file (or a link) refused before anything moves, as every writing command does (docs/cli.md)
+    replacing = check_destination(out_path, Overwrite.REFUSE, args.force, flag="--out").exists
     for note in setup.notes + [f"removed {t}, left by an interrupted write of {out_path}"
                                for t in clean_stale_temps(out_path)]:
         print(f"handctl: note: {note}", file=sys.stderr)
@@ -235,7 +238,7 @@ def _calibrate(args: argparse.Namespace, endings: SignalEndings) -> int:
         outcomes = job.measure(bus)
     if isinstance(outcomes, int):
         return outcomes
-    return job.write(outcomes, out_path)
+    return job.write(outcomes, out_path, replacing)
 
 
 def _auto_options(args: argparse.Namespace) -> AutoOptions:
@@ -249,8 +252,8 @@ def _auto_options(args: argparse.Namespace) -> AutoOptions:
         raise UserError(f"--speed must be within {SPEED_MIN:g}..{SPEED_MAX:g} ticks/s, got {args.speed:g}")
     options = AutoOptions(speed_ticks_s=args.speed)
     options.return_speed_ticks_s = max(options.return_speed_ticks_s, 2 * args.speed)
-    if args.force:
-        options.force_levels_n = _parse_force(args.force)
+    if args.tension:
+        options.force_levels_n = _parse_tension(args.tension)
     if not CURRENT_MIN <= args.current <= CURRENT_MAX:
         raise UserError(f"--current must be within {CURRENT_MIN:g}..{CURRENT_MAX:g} mA, got {args.current:g}")
     return options
@@ -343,7 +346,7 @@ class _Job:
         endings.check()   # a signal during the restore: the measurement is not written either
         return outcomes
 
-    def write(self, outcomes: list[ServoOutcome], out_path: str) -> int:
+    def write(self, outcomes: list[ServoOutcome], out_path: str, replacing: bool = False) -> int:
         """Merge the outcomes into the old calibration and write it; a servo that failed: exit 1 (1:1
         servos without their stops) or 3, its old entry kept."""
         from controller.calibration.procedure import merged_calibration
@@ -365,8 +368,9 @@ class _Job:
             save_calibration(cal, out_path, comments=channels, header=_file_header(setup, method, kept))
         except OSError as err:
             raise UserError(f"cannot write {out_path}: {err.strerror}") from None
-        print(f"handctl: wrote {out_path} ({len(outcomes) - len(failed)} of {len(outcomes)} servo(s) measured)",
-              file=sys.stderr)
+        replaced = "; replaced the previous file: --force" if replacing else ""
+        print(f"handctl: wrote {out_path} ({len(outcomes) - len(failed)} of {len(outcomes)} servo(s) measured"
+              f"{replaced})", file=sys.stderr)
         if failed and hand_fails and not any(o.bus_fault for o in failed):   # no stops found: exit 1
             raise UserError(f"{len(failed)} servo(s) could not be calibrated (old entries kept): "
                             + "; ".join(o.message for o in failed))

@@ -31,6 +31,7 @@ WRITERS = [
     ("mirror", ["mirror", str(ROOT / "configs" / "hand.yaml"), "--out", "{out}"], "out.yaml"),
     ("play-record", ["play", ONE, "--dry-run", "--record", "{out}"], "out.csv"),
     ("fit", ["fit", "{recording}", "--out", "{out}"], "out.yaml"),
+    ("calibrate", ["calibrate", "--ids", "4", "--yes", "--out", "{out}"], "out.calibration.yaml"),
 ]
 if importlib.util.find_spec("imageio") is not None and importlib.util.find_spec("mujoco") is not None:
     WRITERS.append(("render-video", ["render", ONE, "--rate", "4", "--video", "{out}"], "out.gif"))

@@ -147,9 +147,10 @@ def test_import_refuses_to_overwrite_without_force(tmp_path: Path, capsys) -> No
 def test_calibrate_refuses_coupled_servos_in_one_line(tmp_path: Path, capsys) -> None:
     from orca_helpers import ROOT
 
-    # 1:1 servos are calibrated now (test_hands_orca_calibrate.py); a coupled one is still refused
+    # 1:1 servos are calibrated now (test_hands_orca_calibrate.py), and so are HopeJr's coupled Feetech
+    # servos (test_hands_hopejr_calibrate.py); on a Dynamixel bus a coupled servo is still refused
     hand = ROOT / "configs" / "hopejr-right.yaml"
-    assert main(["calibrate", "--hand", str(hand), "--out", str(tmp_path / "c.yaml")]) == 1
+    assert main(["calibrate", "--hand", str(hand), "--protocol", "dynamixel", "--out", str(tmp_path / "c.yaml")]) == 1
     err = capsys.readouterr().err.strip()
     assert "is a coupled servo: handctl calibrate finds the stops of tendon and 1:1 servos only" in err
     assert "\n" not in err
