@@ -74,7 +74,9 @@ def run_until_signalled(tmp_path: Path, script: str, sig: int) -> tuple[int, str
     """Start ``script`` on an emulated hand, send ``sig`` once the hand moves; (exit code, stdout,
     stderr, joint angles after, Torque Enable of every servo after)."""
     path = tmp_path / "program.py"
-    path.write_text(script)
+    # SIGUSR2 dumps every thread's stack: a program that does not end is shown where it waits
+    path.write_text("import faulthandler as _fh, signal as _sig\n_fh.register(_sig.SIGUSR2, all_threads=True)\n"
+                    + script)
     with Emulator(protocol="dynamixel", hand=HAND) as emu:
         proc = subprocess.Popen([sys.executable, str(path), emu.port], cwd=ROOT, text=True,
                                 env=dict(os.environ, PYTHONUNBUFFERED="1"), stdin=subprocess.DEVNULL,
@@ -85,7 +87,15 @@ def run_until_signalled(tmp_path: Path, script: str, sig: int) -> tuple[int, str
                 assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
                 time.sleep(0.05)
             proc.send_signal(sig)
-            out, err = proc.communicate(timeout=WAIT_S)
+            try:
+                out, err = proc.communicate(timeout=WAIT_S)
+            except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGUSR2)
+                time.sleep(1.0)
+                proc.kill()
+                out, err = proc.communicate()
+                pytest.fail(f"the program did not end within {WAIT_S:g} s of {signal.Signals(sig).name}; "
+                            f"its threads:\n{err}")
         finally:
             if proc.poll() is None:
                 proc.kill()
