@@ -70,6 +70,18 @@ while True:
 """
 
 
+def _default_dispositions() -> None:
+    """The program starts as one started from a terminal does: every stop signal at its default and
+    none blocked. Both are inherited across exec, and a pytest worker need not have them so: a shell
+    that runs a job in the background without job control starts it with SIGINT and SIGQUIT
+    ignored, and a signal ignored or blocked at start is one handctl leaves alone (docs/live.md), so
+    the signal sent below would do nothing at all."""
+    stop = (signal.SIGINT, signal.SIGQUIT, signal.SIGTERM, signal.SIGHUP)
+    for sig in stop:
+        signal.signal(sig, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, stop)
+
+
 def run_until_signalled(tmp_path: Path, script: str, sig: int) -> tuple[int, str, str, dict, list]:
     """Start ``script`` on an emulated hand, send ``sig`` once the hand moves; (exit code, stdout,
     stderr, joint angles after, Torque Enable of every servo after)."""
@@ -80,7 +92,7 @@ def run_until_signalled(tmp_path: Path, script: str, sig: int) -> tuple[int, str
     with Emulator(protocol="dynamixel", hand=HAND) as emu:
         proc = subprocess.Popen([sys.executable, str(path), emu.port], cwd=ROOT, text=True,
                                 env=dict(os.environ, PYTHONUNBUFFERED="1"), stdin=subprocess.DEVNULL,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=_default_dispositions)
         try:
             deadline = time.monotonic() + WAIT_S
             while emu.joint_angles()["little.mcp"] < MOVING_DEG:
