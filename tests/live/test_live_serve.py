@@ -201,7 +201,10 @@ def test_a_second_client_is_refused_until_the_first_releases(tmp_path):
                 _wait(lambda: first.state().extra["writer"] == first.client
                       and first.state().commanded["index.mcp"] == 20.0)
                 second.set_pose({"index.mcp": 70.0})
+                # the refusal reaches each client in its own copy of the state: the second client
+                # raises once *its* latest state shows it (first's may show it a moment earlier)
                 _wait(lambda: (first.state().extra["refused"] or {}).get("client") == second.client)
+                _wait(lambda: ((second._latest.extra or {}).get("refused") or {}).get("client") == second.client)
                 with pytest.raises(PermissionError, match="driven by client"):
                     second.set_pose({"index.mcp": 70.0})
                 assert first.state().commanded["index.mcp"] == 20.0
