@@ -144,11 +144,12 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
     try:
         with target_bus(hand, setup.mapping, args.port, args.protocol, args.baud, dry_run=args.dry_run,
                         sim_faults=args.sim_faults, clock=clock) as (bus, what):
-            print(f"handctl: playing {motion.name} ({source.total:g} s) at {config.rate_hz:g} Hz on {what}",
-                  file=sys.stderr)
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy,
                                 recorder=recorder, status=status, clock=clock)
             setup.say_nominal(args.port, sys.stderr)
+            endings.settle()   # a stop signal from the line on is the loop's: it ramps to rest on it
+            print(f"handctl: playing {motion.name} ({source.total:g} s) at {config.rate_hz:g} Hz on {what}",
+                  file=sys.stderr)
             run_loop(loop, source, endings, outcome)
     finally:
         if recorder is not None:

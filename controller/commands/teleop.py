@@ -183,10 +183,11 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
             p = settings.params
             filt = (f"One Euro min_cutoff {p.min_cutoff_hz:g} Hz, beta {p.beta:g}, d_cutoff {p.d_cutoff_hz:g} Hz"
                     if p.enabled else "no filter")
-            print(f"handctl: teleop from {what_in} at {config.rate_hz:g} Hz on {what} ({filt}; hold "
-                  f"{1e3 * settings.hold_s:g} ms)", file=sys.stderr)
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy, recorder=recorder, status=status)
             setup.say_nominal(args.port, sys.stderr)
+            endings.settle()   # a stop signal from the line on is the loop's: it ramps to rest on it
+            print(f"handctl: teleop from {what_in} at {config.rate_hz:g} Hz on {what} ({filt}; hold "
+                  f"{1e3 * settings.hold_s:g} ms)", file=sys.stderr)
             run_loop(loop, loop_source, endings, outcome)
     finally:
         feed.close()

@@ -566,6 +566,40 @@ def test_pose_on_the_built_in_emulator_ends_safely_on_a_signal_to_its_group(sig,
     assert f"handctl: {word}:" in err and "torque_off" in err, err
 
 
+class SignalOnLine:
+    """A stderr that sends ``sig`` to this process the moment ``text`` is written to it."""
+
+    def __init__(self, text: str, sig: int) -> None:
+        self.text, self.sig, self.written = text, sig, []
+
+    def write(self, s: str) -> int:
+        self.written.append(s)
+        if self.text in s:
+            os.kill(os.getpid(), self.sig)
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+
+def test_pose_ramps_to_rest_on_a_signal_right_after_it_says_it_holds(monkeypatch):
+    """The hold line is said once the loop owns the stop signals: a signal that follows it ends in the
+    loop's ramp and exit action, never in "no servo was moved" (CI once sent it in between)."""
+    from controller.cli import main
+
+    stream = SignalOnLine("holding the posture", signal.SIGHUP)
+    monkeypatch.setattr(sys, "stderr", stream)
+    with Emulator(protocol="dynamixel", hand=HAND) as emu:
+        code = main(["pose", "index.mcp=40", "--port", emu.port])
+        assert_limp_in_position_mode(emu.port)
+    said = "".join(stream.written)
+    assert code == 129, said
+    assert "handctl: hung_up:" in said and "torque_off" in said and "no servo was moved" not in said, said
+
+
 @pytest.mark.parametrize("sig, code, word", GROUP_ENDINGS, ids=GROUP_IDS)
 def test_session_on_the_built_in_emulator_ends_safely_on_a_signal_to_its_group(tmp_path, sig, code, word):
     script, profile, logs = session_files(tmp_path)
