@@ -69,16 +69,7 @@ def independent(robot: Any) -> list[int]:
     return [j for j, ch in enumerate(robot.channels) if ch not in coupled]
 
 
-# An open bug (docs/lerobot.md, "Known problems"): in some runs HopeJr's middle pip+dip servo (10)
-# ends 8 ticks (1.3 % of its range) from its last goal, over the 1 % asked, while in others it gets
-# there; which run does which depends on what ran before it in the process. Marked, not hidden:
-# the note of the stop that found it says so, and the mark goes when the cause is found.
-_STEPS_HANDS = [pytest.param(h, marks=pytest.mark.xfail(reason="open bug: HopeJr servo 10 may end 8 ticks from its "
-                                                              "goal (docs/lerobot.md, Known problems)"))
-                if h.startswith("hopejr") else h for h in HANDS]
-
-
-@pytest.mark.parametrize("hand", _STEPS_HANDS)
+@pytest.mark.parametrize("hand", list(HANDS))
 def test_300_steps_of_observation_and_action_through_lerobots_factory(hand: str, tmp_path: Path) -> None:
     robot = make_robot(hand=HANDS[hand], id=f"steps-{hand}", calibration_dir=tmp_path, servo_feedback=True)
     keys = list(robot.action_features)
@@ -103,18 +94,23 @@ def test_300_steps_of_observation_and_action_through_lerobots_factory(hand: str,
         time.sleep(3 * period)      # the last action's tick has been read back
         state = robot.hand.state()
         assert max(abs(state.commanded[ch] - sent[f"{ch}.pos"]) for ch in robot.channels) <= 1e-9
-        deadline = time.monotonic() + 10.0     # the hand gets there at its joints' speeds
+        # The hand gets there at its joints' speeds: within 0.5° of the action on the channels a servo
+        # of their own drives, and every servo, coupled ones too, within 1 % of its range of its goal.
+        # Both are waited for: a coupled servo can still be on its way when the joints already are.
+        mapping = robot.setup.mapping
+        deadline = time.monotonic() + 10.0
         while True:
             obs = robot.get_observation()
             err = max(abs(obs[keys[j]] - sent[keys[j]]) for j in independent(robot))
-            if err <= 0.5 or time.monotonic() > deadline:
+            state = robot.hand.state()
+            off = {sid: state.present[sid] - state.goals[sid]
+                   for sid, lo, hi in zip(mapping.ids, mapping.min_ticks, mapping.max_ticks, strict=True)
+                   if abs(state.present[sid] - state.goals[sid]) > 0.01 * (hi - lo)}
+            if (err <= 0.5 and not off) or time.monotonic() > deadline:
                 break
             time.sleep(0.05)
         assert err <= 0.5, f"{hand}: the emulated hand is {err:.2f}° from the last action"
-        state = robot.hand.state()      # and every servo, coupled ones too, is at its goal (1 % of its range)
-        mapping = robot.setup.mapping
-        for sid, lo, hi in zip(mapping.ids, mapping.min_ticks, mapping.max_ticks, strict=True):
-            assert abs(state.present[sid] - state.goals[sid]) <= 0.01 * (hi - lo), (sid, state.present, state.goals)
+        assert not off, f"{hand}: servos (id: present - goal, ticks) short of their goals: {off}"
     finally:
         hand_api = robot.hand
         robot.disconnect()
