@@ -63,7 +63,7 @@ FIRST_PROBE = 12                      # samples: the first segment length the se
 PLACE_CANDIDATES = 16                 # breakpoint positions tried per window
 SLOPE_STEP_U = 1e-3                   # finite-difference step for dθ/du (LS weights only)
 RESOLUTION_DEG = 0.01                 # angle differences below this do not tell two curves apart
-MEMO_FITS = 20_000                    # segment fits a channel's search remembers (a few MB)
+MEMO_FITS = 200_000                   # segment fits a channel's search remembers (~40 MB at most)
 DENSE_REFINE_PARAMS = 64              # above this many parameters the joint refinement goes sparse (LSMR)
 
 ThetaOfU = Callable[[np.ndarray], np.ndarray]
@@ -219,11 +219,10 @@ def passes(fit: SegmentFit, tolerance_deg: float) -> bool:
 
 @dataclass(frozen=True)
 class Samples:
-    """A stretch of one channel: normalized time, u, eq. (9) weights, LS weights (deg per u), θ."""
+    """A stretch of one channel: normalized time, u, LS weights (deg per u), θ."""
 
     s: np.ndarray
     y: np.ndarray
-    c: np.ndarray
     g: np.ndarray
     theta: np.ndarray
     moments: _Moments = field(init=False, repr=False, compare=False)
@@ -232,16 +231,15 @@ class Samples:
         object.__setattr__(self, "moments", _Moments(self.y, self.g * self.g))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class SegmentFit:
     family: str
     a: float
     b: float
     q: float                 # shape parameter (natural units); 0 for hold/linear
-    eps: float               # eq. (9) over the segment's samples
     sse_deg: float           # sum of squared angle errors (deg²)
     deg_mean: float          # mean |angle error| (deg)
-    deg_peak: float          # largest PEAK_WINDOW-sample mean angle error (deg)
+    deg_peak: float          # largest PEAK_WINDOW-sample mean angle error (deg); inf if not computed
 
 
 class _Moments:
@@ -283,29 +281,34 @@ class _Moments:
         return a, b, (0.0 if sse < 0.0 else sse)
 
 
-def _judge(name: str, a: float, b: float, q: float, w: np.ndarray, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
+def _judge(name: str, a: float, b: float, q: float, w: np.ndarray, x: Samples, theta_of_u: ThetaOfU,
+           peak_within: float) -> SegmentFit:
     model = (1.0 - w) * a + w * b
     dtheta = x.theta - theta_of_u(model)
     n = dtheta.shape[0]                    # means as sum / n: what ndarray.mean computes, without its wrapper
-    return SegmentFit(name, a, b, q, float(_sum(np.abs(x.y - model) * x.c)) / n, float(dtheta.dot(dtheta)),
-                      float(_sum(np.abs(dtheta))) / n, local_peak(dtheta))
+    mean = float(_sum(np.abs(dtheta))) / n
+    # A fit whose mean already misses fails ``passes`` whatever its peak: most of the searches' fits.
+    peak = local_peak(dtheta) if mean <= peak_within else math.inf
+    return SegmentFit(name, a, b, q, float(dtheta.dot(dtheta)), mean, peak)
 
 
-def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
+def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU, peak_within: float = math.inf) -> SegmentFit:
     """Best curve of ``family`` through the samples ``x``.
 
     Least squares in u weighted by each sample's degrees per unit u (so angle noise weighs the same
     everywhere; the shape parameter by a bounded 1-D search, the two end values in closed form for
-    each shape), then judged exactly in angle through ``theta_of_u``.
+    each shape), then judged exactly in angle through ``theta_of_u``. The local peak error is computed
+    only when the mean error is at most ``peak_within`` (else it is inf): ``passes`` with a tolerance
+    of at most ``peak_within`` gives the same answer either way.
     """
     moments = x.moments
     if family.holds:
         a = min(max(moments.s_gy / moments.s_g, 0.0), 1.0)
-        return _judge(family.name, a, a, 0.0, family.w(x.s, 0.0), x, theta_of_u)
+        return _judge(family.name, a, a, 0.0, family.w(x.s, 0.0), x, theta_of_u, peak_within)
     if not family.has_shape:
         w = family.w(x.s, 0.0)
         a, b, _ = moments.solve(w)
-        return _judge(family.name, a, b, 0.0, w, x, theta_of_u)
+        return _judge(family.name, a, b, 0.0, w, x, theta_of_u, peak_within)
     w_of, s, solve, exp = family.w, x.s, moments.solve, math.exp
 
     def cost(logq: float) -> float:
@@ -327,7 +330,7 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU) -> SegmentFit:
     q = math.exp(best_x)
     w = family.w(x.s, q)
     a, b, _ = moments.solve(w)
-    return _judge(family.name, a, b, q, w, x, theta_of_u)
+    return _judge(family.name, a, b, q, w, x, theta_of_u, peak_within)
 
 
 def best_fit(x: Samples, theta_of_u: ThetaOfU, tol: float, first_passing: bool = False,
@@ -339,7 +342,7 @@ def best_fit(x: Samples, theta_of_u: ThetaOfU, tol: float, first_passing: bool =
     ``fit_segment`` of that family on ``x`` (remembered by the caller).
     """
     if fit_of is None:
-        fit_of = lambda name: fit_segment(FAMILIES[name], x, theta_of_u)  # noqa: E731
+        fit_of = lambda name: fit_segment(FAMILIES[name], x, theta_of_u, tol)  # noqa: E731
     fits: list[SegmentFit] = []
     # A monotone family cannot pass where the samples turn by more than the tolerance allows
     # (``monotone_miss``); asked only whether some family passes, those are not tried.
@@ -427,7 +430,6 @@ class _Series:
     def __init__(self, t: np.ndarray, y: np.ndarray, theta: np.ndarray, theta_of_u: ThetaOfU,
                  tolerance: float) -> None:
         self.t, self.y, self.theta, self.theta_of_u = t, y, theta, theta_of_u
-        self.c = relative_weights(y)
         up = theta_of_u(np.clip(y + SLOPE_STEP_U, 0.0, 1.0))
         down = theta_of_u(np.clip(y - SLOPE_STEP_U, 0.0, 1.0))
         span = np.clip(y + SLOPE_STEP_U, 0.0, 1.0) - np.clip(y - SLOPE_STEP_U, 0.0, 1.0)
@@ -452,7 +454,7 @@ class _Series:
         span = self.t[j] - self.t[i]
         s = (self.t[i:j + 1] - self.t[i]) / span if span > 0 else np.zeros(j - i + 1)
         sl = slice(i, j + 1)
-        return Samples(s, self.y[sl], self.c[sl], self.g[sl], self.theta[sl])
+        return Samples(s, self.y[sl], self.g[sl], self.theta[sl])
 
     def best(self, i: int, j: int, first_passing: bool = False, order: tuple[str, ...] = ORDER) -> SegmentFit:
         """``best_fit`` of samples i..j (remembered: the searches ask for some stretches again)."""
@@ -465,7 +467,7 @@ class _Series:
                 k = (i, j, name)
                 f = self._fits.get(k)
                 if f is None:
-                    f = self._fits[k] = fit_segment(FAMILIES[name], x, self.theta_of_u)
+                    f = self._fits[k] = fit_segment(FAMILIES[name], x, self.theta_of_u, self.tolerance)
                 return f
 
             fit = best_fit(x, self.theta_of_u, self.tolerance, first_passing, order, fit_of)
@@ -485,7 +487,7 @@ class _Series:
         out.t = -self.t[::-1]
         out._memo = {}
         out._fits = {}
-        for name in ("y", "theta", "c", "g"):
+        for name in ("y", "theta", "g"):
             setattr(out, name, getattr(self, name)[::-1])
         return out
 
