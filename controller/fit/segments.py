@@ -310,9 +310,12 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU, peak_within: f
         a, b, _ = moments.solve(w)
         return _judge(family.name, a, b, 0.0, w, x, theta_of_u, peak_within)
     w_of, s, solve, exp = family.w, x.s, moments.solve, math.exp
+    tried: dict[float, tuple[np.ndarray, tuple[float, float, float]]] = {}   # log q → its w and solution
 
     def cost(logq: float) -> float:
-        return solve(w_of(s, exp(logq)))[2]
+        w = w_of(s, exp(logq))
+        tried[logq] = w, (ab := solve(w))
+        return ab[2]
 
     lo, hi = family.log_q_bounds
     if family.grid:                           # multimodal (periodic): grid first, ≥ 8 samples a cycle
@@ -328,8 +331,11 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU, peak_within: f
         if res.fun <= best_cost:
             best_x = res.x
     q = math.exp(best_x)
-    w = family.w(x.s, q)
-    a, b, _ = moments.solve(w)
+    known = tried.get(best_x)             # the search evaluated it (unless NaN costs left the start unevaluated)
+    if known is None:
+        w = family.w(x.s, q)
+        known = w, moments.solve(w)
+    w, (a, b, _) = known
     return _judge(family.name, a, b, q, w, x, theta_of_u, peak_within)
 
 
