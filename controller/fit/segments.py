@@ -130,6 +130,11 @@ class Family:
             raise ValueError(f"the {self.name} family has no shape parameter")
         return math.log(self.q_bounds[0]), math.log(self.q_bounds[1])
 
+    def start_grid(self, samples: int) -> list[float]:
+        """The grid values a search over ``samples`` samples starts from: at least 8 samples a cycle
+        (at most 0.5 cycles on fewer than 8 samples); the search then stays between these."""
+        return [v for v in self.grid if v <= max(0.5, samples / 8.0)]
+
     def end_weight(self, q: float) -> float:
         """w(1): the end value is (1 − w(1))·a + w(1)·b."""
         return 1.0 if self.spec.end_weight is None else self.spec.end_weight(q)
@@ -159,6 +164,10 @@ UNSHAPED: tuple[str, ...] = tuple(name for name, f in FAMILIES.items() if not f.
 # The families whose w(s; q) is monotone in s for every q in their bounds (those without a multimodal
 # search over q: a periodic family turns); tests/fit/test_fit_roundtrip.py checks it for each.
 MONOTONE: frozenset[str] = frozenset(name for name, f in FAMILIES.items() if not f.grid)
+# A periodic family is monotone too while its cycles stay at or below this: (1 − cos 2πns)/2 rises over
+# s ∈ [0, 1] up to n = 1/2. On a few samples its search never goes further (``Family.start_grid``), so
+# the same bound rules it out (tests/fit/test_fit_busy.py checks both).
+MONOTONE_CYCLES: dict[str, float] = {"cosine": 0.5}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -319,7 +328,7 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU, peak_within: f
 
     lo, hi = family.log_q_bounds
     if family.grid:                           # multimodal (periodic): grid first, ≥ 8 samples a cycle
-        xs = [math.log(v) for v in family.grid if v <= max(0.5, x.s.shape[0] / 8.0)]
+        xs = [math.log(v) for v in family.start_grid(x.s.shape[0])]
         costs = [cost(v) for v in xs]
         i = int(np.argmin(costs))
         lo, hi = xs[max(i - 1, 0)], xs[min(i + 1, len(xs) - 1)]
@@ -339,6 +348,14 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU, peak_within: f
     return _judge(family.name, a, b, q, w, x, theta_of_u, peak_within)
 
 
+def _monotone_here(name: str, samples: int) -> bool:
+    """Whether every curve the family's search can return on ``samples`` samples is monotone."""
+    if name in MONOTONE:
+        return True
+    cycles = MONOTONE_CYCLES.get(name)
+    return cycles is not None and max(FAMILIES[name].start_grid(samples), default=math.inf) <= cycles
+
+
 def best_fit(x: Samples, theta_of_u: ThetaOfU, tol: float, first_passing: bool = False,
              order: tuple[str, ...] = ORDER, fit_of: Callable[[str], SegmentFit] | None = None) -> SegmentFit:
     """The family that fits best by BIC among those within ``tol`` degrees (else the smallest error).
@@ -356,7 +373,7 @@ def best_fit(x: Samples, theta_of_u: ThetaOfU, tol: float, first_passing: bool =
     for name in order:
         if FAMILIES[name].has_shape and x.y.shape[0] < 4:
             continue                         # three parameters need more than three samples
-        if hopeless and name in MONOTONE:
+        if hopeless and _monotone_here(name, x.y.shape[0]):
             continue
         f = fit_of(name)
         if first_passing and passes(f, tol):

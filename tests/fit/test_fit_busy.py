@@ -73,6 +73,58 @@ def test_the_monotone_families_are_monotone_over_their_parameter_range() -> None
     assert "cosine" not in MONOTONE
 
 
+def test_a_periodic_family_is_monotone_up_to_its_monotone_cycles() -> None:
+    s = np.linspace(0.0, 1.0, 2001)
+    for name, cycles in fitting.MONOTONE_CYCLES.items():
+        fam = FAMILIES[name]
+        assert fam.q_bounds is not None and fam.grid, name
+        for q in np.linspace(fam.q_bounds[0], cycles, 25):
+            steps = np.diff(fam.w(s, float(q)))
+            assert np.all(steps >= -1e-12) or np.all(steps <= 1e-12), (name, q)
+        steps = np.diff(fam.w(s, 1.05 * cycles))       # just past it, it turns
+        assert not (np.all(steps >= -1e-12) or np.all(steps <= 1e-12)), name
+
+
+def _stretch(hand, theta_of_u, theta: np.ndarray) -> fitting.Samples:
+    i = CHANNEL_INDEX["index.mcp"]
+    u = np.asarray(hand.kinematics.u_from_theta_rows(np.tile(theta, (len(hand.channels), 1))))[i]
+    t = np.linspace(0.0, 0.01 * (len(theta) - 1), len(theta))
+    return fitting._Series(t, u, theta, theta_of_u, 0.5).samples(0, len(theta) - 1)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_a_periodic_family_skipped_as_monotone_cannot_beat_the_monotone_bound(root, theta_of_u, seed) -> None:
+    # On the few samples where the search skips cosine with the monotone families, its best fit of a
+    # corner (a V, which a turning cosine follows) still misses by at least the monotone bound.
+    hand = load_hand(root / "configs" / "hand.yaml")
+    rng = np.random.default_rng(seed)
+    checked = 0
+    for n in range(4, 10):
+        corner = 30.0 + 25.0 * np.abs(np.linspace(-1.0, 1.0, n) - rng.uniform(-0.3, 0.3)) + rng.normal(0, 0.2, n)
+        x = _stretch(hand, theta_of_u, corner)
+        for name in fitting.MONOTONE_CYCLES:
+            if fitting._monotone_here(name, n):
+                checked += 1
+                assert fitting.fit_segment(FAMILIES[name], x, theta_of_u).deg_mean >= monotone_miss(corner) - 1e-9, (name, n)
+    assert checked >= 2
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_fit_that_skips_its_peak_passes_or_fails_as_one_that_computes_it(root, theta_of_u, seed) -> None:
+    hand = load_hand(root / "configs" / "hand.yaml")
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(5, 40))
+    theta = 35.0 + np.cumsum(rng.normal(0, 1.0, n))
+    x = _stretch(hand, theta_of_u, theta)
+    for tol in (0.05, 0.3, 1.0, 3.0):
+        for name, fam in FAMILIES.items():
+            full, lean = fitting.fit_segment(fam, x, theta_of_u), fitting.fit_segment(fam, x, theta_of_u, tol)
+            assert fitting.passes(lean, tol) == fitting.passes(full, tol), (name, tol)
+            assert (lean.deg_mean, lean.sse_deg, lean.a, lean.b, lean.q) == \
+                (full.deg_mean, full.sse_deg, full.a, full.b, full.q)
+            assert lean.deg_peak == (full.deg_peak if full.deg_mean <= tol else math.inf)
+
+
 def sawtooth(cycles: int, samples: int, noise: float = 0.1, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
     t = np.linspace(0.0, 2.0 * cycles, samples)
     phase = (t / t[-1] * cycles) % 1.0
