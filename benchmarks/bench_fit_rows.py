@@ -6,13 +6,16 @@ baseline is the same command run from a ``git archive`` of ``--baseline REF`` (d
 before fit decimated long recordings), in the same run, so both see the same machine load. The
 recording is a shipped gesture's index.mcp and index.pip (rendered, slowed to N × 10 µs, plus 0.1°
 noise) sampled N times, written once per N into the work directory (about 22 bytes a row: 10^7 rows stay
-under fit's 256 MiB file cap). The sawtooth is index.mcp between 10° and 60°, 2 s a cycle at 1 kHz, plus
+under fit's 256 MiB file cap). ``--rounds`` repeats every case, baseline and current in turn, and ends
+each case with the ratio of their median CPU times; every line says the load average and the CPU steal
+during that run (benchmarks/machine.py), since CPU time too grows on a busy shared machine. The sawtooth is index.mcp between 10° and 60°, 2 s a cycle at 1 kHz, plus
 0.1° noise: its fit is bounded by the corners, not by the rows (issue 29 item 4: ≤ 10 s, ≤ 200 MB). Children get an address-space limit (``--limit-gb``) so a baseline that
 runs away fails with MemoryError instead of pushing the machine into swap.
 
     .venv/bin/python benchmarks/bench_fit_rows.py                 # 10^6 and 10^7 rows
     .venv/bin/python benchmarks/bench_fit_rows.py --rows 1000000 --baseline HEAD~3
     .venv/bin/python benchmarks/bench_fit_rows.py --rows --sawtooth-rows 1000000 --timeout 300
+    .venv/bin/python benchmarks/bench_fit_rows.py --rows 1000000 --baseline-tree /tmp/before --rounds 3
 """
 from __future__ import annotations
 
@@ -28,6 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import StealMeter, describe
+
 ROOT = Path(__file__).resolve().parents[1]
 GESTURE = "paper_fig4.yaml"
 
@@ -40,6 +46,7 @@ class Run:
     last_line: str
     eps: str = ""            # "index.mcp 0.13%, ...": the ε column of fit's table
     cpu: float = 0.0         # user + system CPU seconds of the fit process
+    machine: str = ""        # load average at the start, CPU steal during the run
 
 
 def write_recording(path: Path, rows: int, seed: int = 1) -> None:
@@ -97,6 +104,8 @@ def run_fit(tree: Path, recording: Path, out: Path, limit_gb: float, timeout_s: 
     if out.exists():
         out.unlink()
     env = dict(os.environ, PYTHONPATH=str(tree))
+    load = os.getloadavg()[0]
+    meter = StealMeter().start()
     start = time.perf_counter()
     proc = subprocess.Popen(args, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             preexec_fn=limit)
@@ -120,8 +129,9 @@ def run_fit(tree: Path, recording: Path, out: Path, limit_gb: float, timeout_s: 
     first = next((line for line in lines if line.startswith(("fitted", "decimated"))), last)
     eps = ", ".join(f"{parts[0]} {parts[2]}" for parts in (line.split() for line in lines)
                     if len(parts) > 2 and parts[2].endswith("%") and "." in parts[0])
+    machine = describe(meter).replace("load average ", f"load {load:.2f}→").replace("CPU steal", "steal")
     return Run(seconds, usage.ru_maxrss / 1024.0, code, first if code == 0 else last, eps,
-               usage.ru_utime + usage.ru_stime)
+               usage.ru_utime + usage.ru_stime, machine)
 
 
 def baseline_tree(ref: str, into: Path) -> Path:
@@ -139,6 +149,8 @@ def main() -> int:
     parser.add_argument("--sawtooth-rows", type=int, nargs="*", default=[1_000_000],
                         help="rows of the sawtooth recording(s) (500 cycles); none to skip")
     parser.add_argument("--baseline", default="db6c22f", help="git ref to compare with ('' for none)")
+    parser.add_argument("--baseline-tree", help="a checked-out tree to compare with instead of --baseline")
+    parser.add_argument("--rounds", type=int, default=1, help="runs of each case per tree, interleaved")
     parser.add_argument("--limit-gb", type=float, default=4.0, help="address-space limit per fit process")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds before a fit is killed")
     parser.add_argument("--workdir", help="keep recordings here (default: a temporary directory)")
@@ -148,7 +160,9 @@ def main() -> int:
         work = Path(args.workdir or tmp)
         work.mkdir(parents=True, exist_ok=True)
         trees = [("current", ROOT)]
-        if args.baseline:
+        if args.baseline_tree:
+            trees.insert(0, (f"baseline {Path(args.baseline_tree).name}", Path(args.baseline_tree).resolve()))
+        elif args.baseline:
             trees.insert(0, (f"baseline {args.baseline}", baseline_tree(args.baseline, Path(tmp))))
         print(f"{'rows':>10}  {'code':<22} {'wall s':>8} {'CPU s':>8} {'peak MB':>8} {'exit':>4}  first line")
         cases = [(rows, "", write_recording) for rows in args.rows]
@@ -157,12 +171,20 @@ def main() -> int:
             recording = work / f"fit-{label.strip() or 'smooth'}-{rows}.csv"
             if not recording.exists():
                 writer(recording, rows)
-            for name, tree in trees:
-                run = run_fit(tree, recording, work / "fitted.yaml", args.limit_gb, args.timeout)
-                print(f"{label}{rows:>10}  {name:<22} {run.seconds:>8.1f} {run.cpu:>8.1f} {run.peak_mb:>8.0f} "
-                      f"{run.code:>4}  {run.last_line[:110]}", flush=True)
-                if run.code == 0 and run.eps:
-                    print(f"{'':>10}  {'':<22} ε (eq. 9) per channel: {run.eps}", flush=True)
+            cpu: dict[str, list[float]] = {name: [] for name, _ in trees}
+            for _round in range(args.rounds):
+                for name, tree in trees:
+                    run = run_fit(tree, recording, work / "fitted.yaml", args.limit_gb, args.timeout)
+                    print(f"{label}{rows:>10}  {name:<22} {run.seconds:>8.1f} {run.cpu:>8.2f} {run.peak_mb:>8.0f} "
+                          f"{run.code:>4}  {run.last_line[:110]}", flush=True)
+                    print(f"{'':>10}  {'':<22} {run.machine}" + (f"; ε (eq. 9) per channel: {run.eps}"
+                                                              if run.code == 0 and run.eps else ""), flush=True)
+                    if run.code == 0:
+                        cpu[name].append(run.cpu)
+            if len(trees) == 2 and all(cpu.values()):
+                before, after = (float(np.median(cpu[name])) for name, _ in trees)
+                print(f"{'':>10}  current / baseline, median CPU: {after:.2f} / {before:.2f} s = {after / before:.2f}",
+                      flush=True)
     return 0
 
 
