@@ -226,18 +226,16 @@ def passes(fit: SegmentFit, tolerance_deg: float) -> bool:
 # --------------------------------------------------------------------------------------------------
 # One segment, both ends free: the building block of the segmentation search
 
-@dataclass(frozen=True)
 class Samples:
-    """A stretch of one channel: normalized time, u, LS weights (deg per u), θ."""
+    """A stretch of one channel: normalized time ``s``, u, θ, and the sums of its squared LS weights
+    (``g2``, deg² per u²) that every shape tried on it shares; ``yy`` is u², if the caller has it."""
 
-    s: np.ndarray
-    y: np.ndarray
-    g: np.ndarray
-    theta: np.ndarray
-    moments: _Moments = field(init=False, repr=False, compare=False)
+    __slots__ = ("moments", "s", "theta", "y")
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "moments", _Moments(self.y, self.g * self.g))
+    def __init__(self, s: np.ndarray, y: np.ndarray, theta: np.ndarray, g2: np.ndarray,
+                 yy: np.ndarray | None = None) -> None:
+        self.s, self.y, self.theta = s, y, theta
+        self.moments = _Moments(y, g2, y * y if yy is None else yy)
 
 
 @dataclass(frozen=True, slots=True)
@@ -256,11 +254,11 @@ class _Moments:
 
     __slots__ = ("g2", "s_g", "s_gy", "s_gyy", "y")
 
-    def __init__(self, y: np.ndarray, g2: np.ndarray) -> None:
+    def __init__(self, y: np.ndarray, g2: np.ndarray, yy: np.ndarray) -> None:
         self.y, self.g2 = y, g2
         self.s_g = float(_sum(g2))
         self.s_gy = float(np.dot(g2, y))
-        self.s_gyy = float(np.dot(g2, y * y))
+        self.s_gyy = float(np.dot(g2, yy))
 
     def solve(self, w: np.ndarray) -> tuple[float, float, float]:
         """Weighted least squares for ``y ≈ (1 − w)a + w b`` (a, b kept in [0, 1]) → (a, b, weighted SSE).
@@ -459,6 +457,7 @@ class _Series:
         g = np.abs(up - down) / span
         median = float(np.median(g)) if g.size else 1.0
         self.g = np.clip(g, 0.05 * median, 20.0 * median)   # LS weights only; errors are judged exactly
+        self.g2, self.yy = self.g * self.g, y * y          # what every stretch's sums start from
         n = t.shape[0]
         resid = np.zeros(0)
         if n >= 3:
@@ -477,7 +476,7 @@ class _Series:
         span = self.t[j] - self.t[i]
         s = (self.t[i:j + 1] - self.t[i]) / span if span > 0 else np.zeros(j - i + 1)
         sl = slice(i, j + 1)
-        return Samples(s, self.y[sl], self.g[sl], self.theta[sl])
+        return Samples(s, self.y[sl], self.theta[sl], self.g2[sl], self.yy[sl])
 
     def best(self, i: int, j: int, first_passing: bool = False, order: tuple[str, ...] = ORDER) -> SegmentFit:
         """``best_fit`` of samples i..j (remembered: the searches ask for some stretches again)."""
@@ -512,6 +511,7 @@ class _Series:
         out._fits = {}
         for name in ("y", "theta", "g"):
             setattr(out, name, getattr(self, name)[::-1])
+        out.g2, out.yy = np.ascontiguousarray(self.g2[::-1]), np.ascontiguousarray(self.yy[::-1])
         return out
 
 
