@@ -420,13 +420,16 @@ def evaluate_segments(segments: list[FittedSegment], t: np.ndarray) -> np.ndarra
     """The piecewise curve at spectrum times ``t``."""
     t = np.asarray(t, dtype=float)
     starts = np.array([seg.start for seg in segments])
-    idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(segments) - 1)
-    out = np.empty(t.shape)
+    idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(segments) - 1).ravel()
+    # the samples grouped by segment (a stable sort: each group in its own order), one slice each
+    order = np.argsort(idx, kind="stable")
+    edges = np.searchsorted(idx[order], np.arange(len(segments) + 1)).tolist()
+    flat, out = t.ravel(), np.empty(t.size)
     for i, seg in enumerate(segments):
-        mask = idx == i
-        if mask.any():
-            out[mask] = seg.evaluate(t[mask])
-    return out
+        if edges[i + 1] > edges[i]:
+            sel = order[edges[i]:edges[i + 1]]
+            out[sel] = seg.evaluate(flat[sel])
+    return out.reshape(t.shape)
 
 
 @dataclass
@@ -878,8 +881,12 @@ def _drop_short(t: np.ndarray, breaks: list[int]) -> list[int]:
 
 
 def _segment_samples(series: _Series, segments: list[FittedSegment]) -> list[np.ndarray]:
+    """Each segment's sample indices, both ends included (the times are increasing)."""
     local = series.t - series.t[0]
-    return [np.flatnonzero((local >= seg.start) & (local <= seg.start + seg.duration)) for seg in segments]
+    starts = np.array([seg.start for seg in segments])
+    lo = np.searchsorted(local, starts, side="left").tolist()
+    hi = np.searchsorted(local, starts + np.array([seg.duration for seg in segments]), side="right").tolist()
+    return [np.arange(a, b) for a, b in zip(lo, hi, strict=True)]
 
 
 def _worst_excess(series: _Series, segments: list[FittedSegment]) -> tuple[int | None, float]:
