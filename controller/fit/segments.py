@@ -32,6 +32,7 @@ noise allows cannot be met by any smooth curve, so the working tolerance is
 """
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import time
@@ -346,6 +347,7 @@ def fit_segment(family: Family, x: Samples, theta_of_u: ThetaOfU, peak_within: f
     return _judge(family.name, a, b, q, w, x, theta_of_u, peak_within)
 
 
+@functools.lru_cache(maxsize=4096)
 def _monotone_here(name: str, samples: int) -> bool:
     """Whether every curve the family's search can return on ``samples`` samples is monotone."""
     if name in MONOTONE:
@@ -621,18 +623,23 @@ class _Layout:
     families: list[Family]
     t0: float
     t_end: float
+    _positions: tuple[list[int | None], list[int | None], list[int]] | None = field(
+        default=None, init=False, repr=False, compare=False)
 
     def index(self) -> tuple[list[int | None], list[int | None], list[int]]:
-        """Positions in x of each segment's b and q, and of the breakpoints (a0 is x[0])."""
-        pos = 1
-        b_at: list[int | None] = []
-        q_at: list[int | None] = []
-        for fam in self.families:
-            b_at.append(None if fam.holds else pos)
-            pos += not fam.holds
-            q_at.append(pos if fam.has_shape else None)
-            pos += fam.has_shape
-        return b_at, q_at, list(range(pos, pos + len(self.families) - 1))
+        """Positions in x of each segment's b and q, and of the breakpoints (a0 is x[0]); worked out
+        once (the refinement asks at every evaluation)."""
+        if self._positions is None:
+            pos = 1
+            b_at: list[int | None] = []
+            q_at: list[int | None] = []
+            for fam in self.families:
+                b_at.append(None if fam.holds else pos)
+                pos += not fam.holds
+                q_at.append(pos if fam.has_shape else None)
+                pos += fam.has_shape
+            self._positions = b_at, q_at, list(range(pos, pos + len(self.families) - 1))
+        return self._positions
 
     def unpack(self, x: np.ndarray) -> tuple[list[float], list[float], list[float], list[float]]:
         """x → (a per segment, b per segment, q per segment, boundaries incl. both ends)."""
@@ -640,19 +647,20 @@ class _Layout:
         a_s: list[float] = []
         bs: list[float] = []
         qs: list[float] = []
-        a = float(x[0])
+        xs: list[float] = np.asarray(x, dtype=float).tolist()
+        a = xs[0]
         for fam, bi, qi in zip(self.families, b_at, q_at, strict=False):
             a_s.append(a)
-            q = math.exp(float(x[qi])) if qi is not None else 0.0
+            q = math.exp(xs[qi]) if qi is not None else 0.0
             qs.append(q)
             if bi is None:
                 bs.append(a)
                 continue
-            b = float(x[bi])
+            b = xs[bi]
             bs.append(b)
             w1 = fam.end_weight(q)
             a = (1.0 - w1) * a + w1 * b
-        bounds = [self.t0] + [float(x[k]) for k in t_at] + [self.t_end]
+        bounds = [self.t0] + [xs[k] for k in t_at] + [self.t_end]
         return a_s, bs, qs, bounds
 
     def segments(self, x: np.ndarray) -> list[FittedSegment]:
