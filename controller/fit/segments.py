@@ -670,6 +670,8 @@ class _Layout:
 
     def model(self, x: np.ndarray, t: np.ndarray, jacobian: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
         """u at sample times ``t`` (sorted, recording time) and, if asked, ∂u/∂x (analytic)."""
+        if not jacobian:
+            return self._sampled(x, t)[0], None
         b_at, q_at, t_at = self.index()
         a_s, bs, qs, bounds = self.unpack(x)
         n, p = t.shape[0], x.shape[0]
@@ -710,48 +712,57 @@ class _Layout:
         return u, jac
 
 
+    def _sampled(self, x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int], np.ndarray]:
+        """(u, w, s) at every sample, the first sample of each segment (and n), samples per segment.
+        The same operations per sample as segment by segment, on all samples at once but w's."""
+        a_s, bs, qs, bounds = self.unpack(x)
+        n, count = t.shape[0], len(self.families)
+        cuts = [0, *np.searchsorted(t, np.array(bounds[1:-1]), side="right").tolist(), n]
+        rows = np.diff(cuts)                   # samples per segment
+        dur = np.repeat([max(bounds[i + 1] - bounds[i], 1e-9) for i in range(count)], rows)
+        s = np.clip((t - np.repeat(bounds[:-1], rows)) / dur, 0.0, 1.0)
+        w = np.zeros(n)
+        for i, fam in enumerate(self.families):
+            if cuts[i + 1] > cuts[i]:
+                w[cuts[i]:cuts[i + 1]] = fam.w(s[cuts[i]:cuts[i + 1]], qs[i])
+        return (1.0 - w) * np.repeat(a_s, rows) + w * np.repeat(bs, rows), w, s, cuts, rows
+
     def model_sparse(self, x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, Any]:
-        """``model(x, t, jacobian=True)`` with ∂u/∂x as a sparse matrix (CSR): each sample depends on
-        its segment's parameters and on the few that its start value inherits, so a curve of many
-        segments has a Jacobian of a few entries per row. The entries are those of ``model``."""
+        """``model(x, t, jacobian=True)`` with ∂u/∂x as a sparse matrix (CSR, each row's columns in
+        order): each sample depends on its segment's parameters and on the few that its start value
+        inherits, so a curve of many segments has a Jacobian of a few entries per row. The entries are
+        those of ``model``, each computed by the same operations; the element-wise ones run on all
+        the samples at once, and only w and its derivatives are called segment by segment."""
         from scipy import sparse
 
         b_at, q_at, t_at = self.index()
+        u, w, s, cuts, rows = self._sampled(x, t)
         a_s, bs, qs, bounds = self.unpack(x)
-        n, p = t.shape[0], x.shape[0]
-        u = np.empty(n)
-        rows: list[np.ndarray] = []
-        cols: list[np.ndarray] = []
-        vals: list[np.ndarray] = []
+        n, p, count = t.shape[0], x.shape[0], len(self.families)
+        dur = np.repeat([max(bounds[i + 1] - bounds[i], 1e-9) for i in range(count)], rows)
+        a, b = np.repeat(a_s, rows), np.repeat(bs, rows)
+        dws, dwq = np.zeros(n), np.zeros(n)
+        # Each segment's entries as (column, source, factor): the value is factor × source[sample],
+        # with the sources 1 − w, 1, w, ∂u/∂log q, ∂u/∂(its start), ∂u/∂(its end) (rows of ``table``).
+        patterns: list[list[tuple[int, int, float]]] = []
         da: dict[int, float] = {0: 1.0}        # ∂a_i/∂x, its nonzero entries
-        cuts = [0, *np.searchsorted(t, np.array(bounds[1:-1]), side="right").tolist(), n]
-        last = len(self.families) - 1
         for i, fam in enumerate(self.families):
             k0, k1 = cuts[i], cuts[i + 1]
-            dur = max(bounds[i + 1] - bounds[i], 1e-9)
-            a, b, q = a_s[i], bs[i], qs[i]
-            if k1 > k0:
-                s = np.clip((t[k0:k1] - bounds[i]) / dur, 0.0, 1.0)
-                w = fam.w(s, q)
-                u[k0:k1] = (1.0 - w) * a + w * b
-                block: list[tuple[int, np.ndarray]] = []
-                if fam.holds:
-                    block += [(c, np.full(k1 - k0, v)) for c, v in da.items()]
-                else:
-                    block += [(c, (1.0 - w) * v) for c, v in da.items()]
-                    block.append((_known(b_at[i]), w))
-                    dws, dwq = fam.dw(s, q)
-                    if q_at[i] is not None:
-                        block.append((_known(q_at[i]), (b - a) * dwq * q))
-                    if i > 0:
-                        block.append((t_at[i - 1], (b - a) * dws * (s - 1.0) / dur))
-                    if i < last:
-                        block.append((t_at[i], (b - a) * dws * (-s) / dur))
-                span = np.arange(k0, k1)
-                for c, v in block:
-                    rows.append(span)
-                    cols.append(np.full(k1 - k0, c))
-                    vals.append(v)
+            q = qs[i]
+            if k1 > k0 and not fam.holds:
+                dws[k0:k1], dwq[k0:k1] = fam.dw(s[k0:k1], q)
+            if fam.holds:
+                entries = [(c, 1, v) for c, v in da.items()]
+            else:
+                entries = [(c, 0, v) for c, v in da.items()]
+                entries.append((_known(b_at[i]), 2, 1.0))
+                if q_at[i] is not None:
+                    entries.append((_known(q_at[i]), 3, 1.0))
+                if i > 0:
+                    entries.append((t_at[i - 1], 4, 1.0))
+                if i < count - 1:
+                    entries.append((t_at[i], 5, 1.0))
+            patterns.append(sorted(entries))
             if not fam.holds:
                 w1 = fam.end_weight(q)
                 nxt = {c: (1.0 - w1) * v for c, v in da.items()}
@@ -759,10 +770,24 @@ class _Layout:
                 nxt[bi] = nxt.get(bi, 0.0) + w1
                 if q_at[i] is not None:
                     qi = _known(q_at[i])
-                    nxt[qi] = nxt.get(qi, 0.0) + (b - a) * fam.d_end_weight(q) * q
+                    nxt[qi] = nxt.get(qi, 0.0) + (bs[i] - a_s[i]) * fam.d_end_weight(q) * q
                 da = {c: v for c, v in nxt.items() if v != 0.0}
-        jac = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, p))
-        return u, jac
+        slope = (b - a) * dws
+        table = np.stack([1.0 - w, np.ones(n), w, (b - a) * dwq * np.repeat(qs, rows),
+                          slope * (s - 1.0) / dur, slope * (-s) / dur])
+        # every sample gets its segment's pattern: entry j of row r is pattern[j] of r's segment
+        width = np.array([len(pat) for pat in patterns])
+        flat = [e for pat in patterns for e in pat]
+        first = np.concatenate(([0], np.cumsum(width)[:-1]))
+        per_row = np.repeat(width, rows)
+        indptr = np.concatenate(([0], np.cumsum(per_row)))
+        row_of = np.repeat(np.arange(n), per_row)
+        pick = np.repeat(np.repeat(first, rows), per_row) + (np.arange(indptr[-1]) - indptr[row_of])
+        cols = np.array([e[0] for e in flat], dtype=np.int64)[pick]
+        source = np.array([e[1] for e in flat], dtype=np.int64)[pick]
+        factor = np.array([e[2] for e in flat])[pick]
+        values = table[source, row_of] * factor
+        return u, sparse.csr_matrix((values, cols, indptr), shape=(n, p))
 
 
 def _known(index: int | None) -> int:

@@ -41,7 +41,9 @@ def test_the_sparse_jacobian_has_the_dense_entries() -> None:
     u_dense, dense = layout.model(x, t, jacobian=True)
     u_sparse, sparse = layout.model_sparse(x, t)
     assert_close(u_sparse, u_dense, 1e-15, "u")
+    assert_close(layout.model(x, t)[0], u_dense, 1e-15, "u without the Jacobian")
     assert_close(sparse.toarray(), dense, 1e-12, "∂u/∂x")
+    assert sparse.has_canonical_format            # each row's columns in order, none twice
 
 
 @pytest.mark.parametrize("seed", range(20))
