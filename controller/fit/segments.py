@@ -423,15 +423,20 @@ def evaluate_segments(segments: list[FittedSegment], t: np.ndarray) -> np.ndarra
     t = np.asarray(t, dtype=float)
     starts = np.array([seg.start for seg in segments])
     idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(segments) - 1).ravel()
-    # the samples grouped by segment (a stable sort: each group in its own order), one slice each
+    # ``FittedSegment.evaluate``'s operations on every sample at once, but w's, which are one call
+    # per segment on its samples (grouped by a stable sort: each group in its own order)
+    flat = t.ravel()
+    s = np.clip((flat - starts[idx]) / np.array([seg.duration for seg in segments])[idx], 0.0, 1.0)
     order = np.argsort(idx, kind="stable")
     edges = np.searchsorted(idx[order], np.arange(len(segments) + 1)).tolist()
-    flat, out = t.ravel(), np.empty(t.size)
+    w = np.empty(flat.shape)
     for i, seg in enumerate(segments):
         if edges[i + 1] > edges[i]:
             sel = order[edges[i]:edges[i + 1]]
-            out[sel] = seg.evaluate(flat[sel])
-    return out.reshape(t.shape)
+            w[sel] = FAMILIES[seg.family].w(s[sel], seg.q)
+    a = np.array([seg.a for seg in segments])[idx]
+    b = np.array([seg.b for seg in segments])[idx]
+    return ((1.0 - w) * a + w * b).reshape(t.shape)
 
 
 @dataclass
