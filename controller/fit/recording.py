@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import difflib
 import io
+import itertools
 import math
 import os
 import re
@@ -180,16 +181,10 @@ def _parse_lines(lines: Iterator[str], source: str, line_count: int,
     columns = _Columns(names, names.index("t"), recorded, source)
     stride = max(1, math.ceil(max(0, line_count - header_line) / MAX_FIT_SAMPLES))
     kept = _Kept(stride, max(0, line_count - header_line) // stride + 2, len(recorded))
-    chunk: list[str] = []
     first = header_line + 1
-    for text in lines:
-        chunk.append(text)
-        if len(chunk) == CHUNK_LINES:
-            columns.parse(chunk, first, kept)
-            first += len(chunk)
-            chunk = []
-    if chunk:
+    while chunk := list(itertools.islice(lines, CHUNK_LINES)):    # CHUNK_LINES lines at a time, the last fewer
         columns.parse(chunk, first, kept)
+        first += len(chunk)
     if kept.rows < MIN_ROWS:
         raise UserError(f"the recording has {kept.rows} sample row(s); at least {MIN_ROWS} are needed to fit a curve",
                         source, kept.last_line or header_line)
