@@ -85,46 +85,47 @@ def _optimize() -> Any:
 @dataclass(frozen=True)
 class Family:
     """A curve family as fitted: its end-point form and how the fitter treats it (``FitSpec``), both
-    from ``controller.motion.families``; ``q`` is its shape parameter (k, p or n), searched in log space."""
+    from ``controller.motion.families``; ``q`` is its shape parameter (k, p or n), searched in log space.
+    Its properties are worked out once (the searches read them ~10^6 times a fit)."""
 
     curve: CurveFamily
     form: EndpointForm
     spec: FitSpec
 
-    @property
+    @functools.cached_property
     def name(self) -> str:
         return self.curve.name
 
-    @property
+    @functools.cached_property
     def n_params(self) -> int:
         return self.spec.n_params
 
-    @property
+    @functools.cached_property
     def q_bounds(self) -> tuple[float, float] | None:
         return self.spec.q_bounds
 
-    @property
+    @functools.cached_property
     def grid(self) -> tuple[float, ...]:
         return self.spec.grid
 
-    @property
+    @functools.cached_property
     def w(self) -> Callable[[np.ndarray, float], np.ndarray]:
         return self.form.w
 
-    @property
+    @functools.cached_property
     def dw(self) -> Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray]]:
         return self.spec.dw
 
-    @property
+    @functools.cached_property
     def has_shape(self) -> bool:
         return self.spec.q_bounds is not None
 
-    @property
+    @functools.cached_property
     def holds(self) -> bool:
         """The segment has no end value of its own (a hold: b = a, nothing to fit but a)."""
         return self.form.end_key is None
 
-    @property
+    @functools.cached_property
     def log_q_bounds(self) -> tuple[float, float]:
         """ln of q's bounds, the space q is searched in (a family with a shape parameter)."""
         if self.q_bounds is None:
