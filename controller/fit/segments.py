@@ -64,7 +64,7 @@ FIRST_PROBE = 12                      # samples: the first segment length the se
 PLACE_CANDIDATES = 16                 # breakpoint positions tried per window
 SLOPE_STEP_U = 1e-3                   # finite-difference step for dθ/du (LS weights only)
 RESOLUTION_DEG = 0.01                 # angle differences below this do not tell two curves apart
-MEMO_FITS = 200_000                   # segment fits a channel's search remembers (~40 MB at most)
+MEMO_FITS = 100_000                   # fits and answers a channel's search remembers (~30 MB at most)
 DENSE_REFINE_PARAMS = 64              # above this many parameters the joint refinement goes sparse (LSMR)
 
 ThetaOfU = Callable[[np.ndarray], np.ndarray]
@@ -504,7 +504,7 @@ class _Series:
                 return f
 
             fit = best_fit(x, self.theta_of_u, self.tolerance, first_passing, order, fit_of)
-            if len(self._memo) >= MEMO_FITS:
+            if len(self._memo) + len(self._fits) >= MEMO_FITS:
                 self._memo.clear()
                 self._fits.clear()
             self._memo[key] = fit
