@@ -9,7 +9,9 @@ Commands are coalesced on their way: only the newest posture matters, so pose co
 while the previous one is less than ``forward_gap_s`` old are merged into one (the channels of
 both, the newer values, duration and ``seq`` winning) — what the loop would have made of them at
 its next deadline anyway. A flood of 10,000 commands a second thus reaches the loop's process as at
-most one per ``forward_gap_s``. Gestures and stops keep their order.
+most one per ``forward_gap_s``. Gestures and stops keep their order. A command that finds nothing
+queued and the gap passed goes down the pipe at once, from the thread that brought it (no hand-over
+to the forwarding thread on the way: one wake-up less between a command and its tick).
 
 States come back from the loop's own reads: the loop process sends a read when one is due at
 ``state_hz`` — or at once when it is the first to show a new command (``seq``), a phase change or a
@@ -71,6 +73,7 @@ class HandProcess:
         self._send_lock = threading.Lock()
         self._cv = threading.Condition()
         self._queue: deque[list[Any]] = deque()     # commands not yet sent (the last pose one merges)
+        self._last_sent = -math.inf                  # when the last command went down the pipe
         self._stopping = False
         self._latest: HandState | None = None
         self._listeners: list[StateListener] = []
@@ -150,29 +153,33 @@ class HandProcess:
             self._ended.set()
 
     def _forward(self) -> None:
-        """Send queued commands, at most one per ``forward_gap_s`` (pose commands merge meanwhile)."""
-        last = -math.inf
+        """Send queued commands, at most one per ``forward_gap_s`` (pose commands merge meanwhile).
+        Sent under ``_cv``, as ``_enqueue``'s direct sends are, so the two keep the commands' order."""
         while True:
             with self._cv:
                 while not self._queue and not self._stopping:
                     self._cv.wait()
                 if self._stopping:
                     return
-                wait = last + self.forward_gap_s - time.monotonic()
+                wait = self._last_sent + self.forward_gap_s - time.monotonic()
                 if wait > 0:
                     self._cv.wait(wait)
                     continue
                 message = self._queue.popleft()
-            try:
-                self._send(*message)
-            except RuntimeError:
-                return        # the child is gone: the reader ends too
-            last = time.monotonic()
+                try:
+                    self._send(*message)
+                except RuntimeError:
+                    return        # the child is gone: the reader ends too
+                self._last_sent = time.monotonic()
 
     def _enqueue(self, message: list[Any], mergeable: bool) -> None:
         if self._ended.is_set() or self._closed:
             raise RuntimeError("the hand has stopped")
         with self._cv:
+            if not self._queue and not self._stopping and time.monotonic() >= self._last_sent + self.forward_gap_s:
+                self._send(*message)        # nothing waits and the gap has passed: straight down the pipe
+                self._last_sent = time.monotonic()
+                return
             tail = self._queue[-1] if self._queue else None
             if mergeable and tail is not None and tail[0] == message[0]:
                 tail[1].update(message[1])          # the channels of both, the newer values

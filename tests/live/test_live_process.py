@@ -56,3 +56,33 @@ def test_the_state_gate_passes_one_read_per_period_and_at_once_a_new_command():
     assert not gate.due(_state(1), 0.010)
     assert gate.due(_state(2), 0.011)            # the first read showing command 2 goes at once
     assert gate.due(_state(2, "stopped"), 0.012)   # and the end
+
+
+def test_a_command_with_nothing_queued_goes_down_the_pipe_from_its_own_thread_and_later_ones_merge() -> None:
+    # No hand-over to the forwarding thread when nothing waits: one wake-up less on a command's way
+    # to its tick. Within the gap commands queue and the pose ones merge; the forwarder sends the
+    # merged one after the gap, in order after the direct one.
+    import threading
+    import time
+
+    hand = HandProcess({}, 50.0)
+    hand.forward_gap_s = 0.2
+    sent: list[tuple[str, tuple]] = []
+    hand._send = lambda *message: sent.append((threading.current_thread().name, message))  # type: ignore[method-assign]
+    hand.pose({0: 10.0}, None, 1)
+    assert sent == [(threading.current_thread().name, ("pose", {0: 10.0}, None, 1))]
+    hand.pose({1: 20.0}, 0.5, 2)
+    hand.pose({0: 30.0}, None, 3)
+    assert len(sent) == 1 and len(hand._queue) == 1       # within the gap: queued, merged
+    hand._forwarder.start()
+    try:
+        deadline = time.monotonic() + 5.0
+        while len(sent) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sent[1] == ("handctl-serve-forward", ("pose", {0: 30.0, 1: 20.0}, None, 3))
+        assert time.monotonic() - hand._last_sent < 5.0 and len(sent) == 2
+    finally:
+        with hand._cv:
+            hand._stopping = True
+            hand._cv.notify_all()
+        hand._forwarder.join(2.0)
