@@ -7,9 +7,7 @@ import operator
 import struct
 from collections.abc import Callable, Mapping
 
-import serial
-
-from controller.bus.base import GoalLimitError, PortVanished, PreparedGoals
+from controller.bus.base import GoalLimitError, PreparedGoals
 from controller.bus.codecs import Encoding
 from controller.bus.sdkcore import _GoalEncoder, _GoalPlan
 from controller.bus.sdkread import SdkStateReads
@@ -107,20 +105,15 @@ class SdkGoals(SdkStateReads):
         """Run ``send(port)`` (an SDK-style call returning its result code) as the goals' sync write:
         port claimed and released whatever happens, no input flush (no reply comes), errors named."""
         self.stats.transactions += 1
-        port = self._port
-        with self._lock:
-            port.is_using = False
+
+        def send_keeping_input(port: QuietPort) -> int:
             port.keep_input = True   # no reply comes; the next read discards stale input itself
             try:
-                result = send(port)
-            except PortVanished as err:
-                self._count_vanished(err)
-                raise
-            except (OSError, serial.SerialException) as err:
-                raise self._port_error(err) from err
+                return send(port)
             finally:
                 port.keep_input = False
-                port.is_using = False
+
+        result = self._sdk(send_keeping_input, self._port)
         if result != 0:
             raise self._fail(result, None, "sync write of goal positions")
 
