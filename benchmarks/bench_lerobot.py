@@ -119,9 +119,7 @@ def main() -> int:
                       f"{'yes' if r99 <= 1000 else 'NO':>3} | {len(lat):>4} {pct(lat, 0.5):>11.2f} {w99:>7.2f} "
                       f"{max(lat) * 1e3:>7.2f} {target:>7.2f} {'yes' if w99 <= target else 'NO':>3} {missed:>6}",
                       flush=True)
-    share = steal.share()
-    if share is not None:
-        print(f"cpu steal during the run: {share:.1%}; load average {os.getloadavg()[0]:.2f}")
+    print(f"during the run: {describe(steal)}")
     return 0
 
 

@@ -16,7 +16,6 @@ go out every 40-60 ms (random phase against the loop). Target: p99 <= one loop p
 from __future__ import annotations
 
 import argparse
-import os
 import random
 import signal
 import subprocess
@@ -205,9 +204,7 @@ def main() -> int:
                 p99 = pct(lat, 0.99)
                 print(f"{rate:>6g} {name:>7} {len(lat):>4} {pct(lat, 0.5):>7.2f} {p99:>7.2f} {max(lat) * 1e3:>7.2f} "
                       f"{target:>7.2f} {'yes' if p99 <= target else 'NO':>6} {missed:>6}", flush=True)
-    share = steal.share()
-    if share is not None:
-        print(f"cpu steal during the run: {share:.1%}; load average {os.getloadavg()[0]:.2f}")
+    print(f"during the run: {describe(steal)}")
     return 0
 
 

@@ -220,9 +220,7 @@ def main() -> int:
         latency([float(r) for r in args.rates.split(",")], args.n, args.state_hz, args.rt)
     if args.what in ("flood", "both"):
         flood(args.seconds, args.runs, args.per_s, args.rt, args.sender_nice)
-    share = steal.share()
-    if share is not None:
-        print(f"cpu steal during the run: {share:.1%}; load average {os.getloadavg()[0]:.2f}")
+    print(f"during the run: {describe(steal)}")
     return 0
 
 
