@@ -529,11 +529,20 @@ class Constraints:
             raise ValueError(f"expected an array of shape ({len(self.channels)}, N), got {orig.shape}")
         if np.isnan(orig).any():
             raise ValueError("theta contains NaN")
-        want = np.clip(orig, self._smin_arr[:, None], self._smax_arr[:, None])
-        active = np.zeros((orig.shape[1], len(self.names)), dtype=bool)
+        th = np.empty(orig.shape)
+        active = np.empty((orig.shape[1], len(self.names)), dtype=bool)
+        self.apply_rows_into(orig, th, active, np.empty(orig.shape))
+        return th, active
+
+    def apply_rows_into(self, orig: np.ndarray, th: np.ndarray, active: np.ndarray, want: np.ndarray) -> None:
+        """``apply_rows`` of float rows ``orig`` (15, N) that hold no NaN (kinematics' output), which it only
+        reads, into ``th`` (15, N) and ``active`` (N, len(names)), with ``want`` (15, N) to compute in:
+        the render hands the same arrays to every block. The same values as ``apply_rows``."""
+        np.clip(orig, self._smin_arr[:, None], self._smax_arr[:, None], out=want)
+        active[...] = False
         for d in self._drags:
             self._drag_many(d, want, active)
-        th = want.copy()
+        np.copyto(th, want)
         rows = np.arange(orig.shape[1])
         for sweep in range(self.max_sweeps):
             change = self._first_sweep_many(want, th) if sweep == 0 else self._sweep_many(want, th, rows)
@@ -543,7 +552,6 @@ class Constraints:
             if sweep in _PAIR_STEP_AFTER and self._pairs:
                 self._pair_step_many(want, th, rows)
         self._active_many(orig, want, th, active)
-        return th, active
 
     def _first_sweep_many(self, want: np.ndarray, th: np.ndarray) -> np.ndarray:
         """The first sweep over every posture (``th`` equal to ``want``), evaluating each joint's

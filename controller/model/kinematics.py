@@ -151,6 +151,9 @@ class Kinematics:
         self._tdiv = col(tdiv)
         self._tmin = col(tmin)
         self._tmax = col(tmax)
+        self._u0_flat = np.array(u0, dtype=float)       # (15,): compared with a block's extremes per joint
+        self._tmin_flat = np.array(tmin, dtype=float)
+        self._tmax_flat = np.array(tmax, dtype=float)
 
     # -- vectorized ---------------------------------------------------------------------------
     # The work is done on (15, M) rows, one contiguous row per joint, so every operation runs along
@@ -159,75 +162,125 @@ class Kinematics:
     # transpose in and out.
     def theta_deg(self, u: np.ndarray | Sequence[float]) -> np.ndarray:
         """u (..., 15) → θ in degrees (..., 15)."""
-        arr, cols = self._columns(u, "u")
-        return np.ascontiguousarray(self._theta_rows(cols).T).reshape(arr.shape)
+        arr, cols = self._columns(u)
+        out = np.empty(cols.shape)
+        self._theta_into(cols, out, cols, np.empty(cols.shape), np.empty(cols.shape, dtype=bool))
+        return np.ascontiguousarray(out.T).reshape(arr.shape)
 
     def u_from_theta(self, theta_deg: np.ndarray | Sequence[float]) -> np.ndarray:
         """θ in degrees (..., 15) → u (..., 15); the exact inverse of ``theta_deg``."""
-        arr, cols = self._columns(theta_deg, "theta")
-        return np.ascontiguousarray(self._u_rows(cols).T).reshape(arr.shape)
+        arr, cols = self._columns(theta_deg)
+        out = np.empty(cols.shape)
+        self._u_into(cols, out, cols, np.empty(cols.shape), np.empty(cols.shape), np.empty(cols.shape, dtype=bool))
+        return np.ascontiguousarray(out.T).reshape(arr.shape)
 
     def theta_deg_rows(self, u: np.ndarray) -> np.ndarray:
         """u (15, M) → θ in degrees (15, M), the same values as ``theta_deg`` on the transpose."""
-        return self._theta_rows(self._own_rows(u, "u"))
+        rows = self._float_rows(u)
+        out = np.empty(rows.shape)
+        self.theta_rows_into(rows, out, np.empty((2, *rows.shape)), np.empty(rows.shape, dtype=bool))
+        return out
 
     def u_from_theta_rows(self, theta_deg: np.ndarray) -> np.ndarray:
         """θ in degrees (15, M) → u (15, M), the same values as ``u_from_theta`` on the transpose."""
-        return self._u_rows(self._own_rows(theta_deg, "theta"))
+        rows = self._float_rows(theta_deg)
+        out = np.empty(rows.shape)
+        self.u_rows_into(rows, out, np.empty((3, *rows.shape)), np.empty(rows.shape, dtype=bool))
+        return out
 
-    def _theta_rows(self, cols: np.ndarray) -> np.ndarray:
-        """θ of rows of u that this call may overwrite."""
-        # The one-sided clamps (``_at_least``, ``_at_most``) never see -0.0 here.
-        np.clip(cols, 0.0, 1.0, out=cols)
-        d = cols - self._u0                              # u0 > 0: never -0.0
-        _at_least(d, 0.0, out=d)
-        d *= self._rate                                  # chord shortening
-        q = self._two_ell0 - d
+    def theta_rows_into(self, u: np.ndarray, out: np.ndarray, work: np.ndarray, mask: np.ndarray) -> None:
+        """``theta_deg_rows`` of float rows ``u`` (15, M), which it only reads, into ``out`` (15, M),
+        computing in ``work`` (two or more float arrays of that shape) and ``mask`` (bool, that shape):
+        the render hands the same arrays to every block instead of allocating."""
+        self._theta_into(u, out, work[0], work[1], mask)
+
+    def u_rows_into(self, theta_deg: np.ndarray, out: np.ndarray, work: np.ndarray, mask: np.ndarray) -> None:
+        """``u_from_theta_rows`` of float rows ``theta_deg`` into ``out``, computing in ``work`` (three or
+        more float arrays of that shape) and ``mask``, as ``theta_rows_into``."""
+        self._u_into(theta_deg, out, work[0], work[1], work[2], mask)
+
+    # The steps below write into arrays they are given, and each joint's extremes in a block (one
+    # read-only pass) say which steps any value needs: the clamp of the input, and the steps that
+    # set the range's ends and the extension branch. Skipping a step where it would change nothing
+    # keeps every value.
+    def _theta_into(self, u: np.ndarray, q: np.ndarray, cols: np.ndarray, d: np.ndarray, mask: np.ndarray) -> None:
+        """θ of rows ``u`` into ``q``; ``cols`` (which may be ``u`` itself), ``d`` and ``mask`` are
+        overwritten. ValueError if ``u`` holds a NaN."""
+        if u.shape[1] == 0:
+            return
+        lo, hi = np.minimum.reduce(u, axis=1), np.maximum.reduce(u, axis=1)
+        if np.isnan(lo).any():                           # the minimum of values with a NaN is NaN
+            raise ValueError("u contains NaN")
+        if lo.min() >= 0.0 and hi.max() <= 1.0:
+            cols = u                                     # in [0, 1] already (a -0.0 reaches no output)
+        else:
+            np.clip(u, 0.0, 1.0, out=cols)
+        np.subtract(cols, self._u0, out=d)               # u0 > 0: never -0.0
+        d *= self._rate                                  # chord shortening (< 0 below u0: see the end)
+        np.subtract(self._two_ell0, d, out=q)
         q *= d
-        q *= self._inv4ab                                # sin²(θ/2)
-        _at_most(q, 1.0)
+        q *= self._inv4ab                                # sin²(θ/2) for u ≥ u0
+        # one clip for maximum(d, 0) and minimum(q, 1): below u0 (d < 0, so q < 0) it gives 0°, as
+        # the clamp of d would, and the extension branch replaces that value below
+        np.clip(q, 0.0, 1.0, out=q)
         np.sqrt(q, out=q)
         np.arcsin(q, out=q)
         q *= 2.0 * RAD2DEG
         _at_most(q, self._tmax)                          # never an ulp beyond θ_max ...
-        np.copyto(q, self._tmax, where=cols >= 1.0)      # ... and u = 1 is θ_max exactly
-        ext = self._u0 - cols
-        ext /= self._u0
-        ext *= self._tmin
-        np.copyto(q, ext, where=cols < self._u0)
-        return q
+        if hi.max() >= 1.0:
+            np.greater_equal(cols, 1.0, out=mask)
+            np.copyto(q, self._tmax, where=mask)         # ... and u = 1 is θ_max exactly
+        if (lo < self._u0_flat).any():
+            np.less(cols, self._u0, out=mask)
+            np.subtract(self._u0, cols, out=d)
+            d /= self._u0
+            d *= self._tmin
+            np.copyto(q, d, where=mask)
 
-    def _u_rows(self, cols: np.ndarray) -> np.ndarray:
-        """u of rows of θ that this call may overwrite."""
-        np.clip(cols, self._tmin, self._tmax, out=cols)
-        s2 = _at_least(cols, 0.0)                        # maximum(cols, 0) but for the sign of a zero,
-        s2 *= 0.5 * DEG2RAD                              # which squaring the tangent drops
+    def _u_into(self, theta: np.ndarray, q: np.ndarray, cols: np.ndarray, s2: np.ndarray, tmp: np.ndarray,
+                mask: np.ndarray) -> None:
+        """u of rows of angles ``theta`` into ``q``; ``cols`` (which may be ``theta`` itself), ``s2``,
+        ``tmp`` and ``mask`` are overwritten. ValueError if ``theta`` holds a NaN."""
+        if theta.shape[1] == 0:
+            return
+        lo, hi = np.minimum.reduce(theta, axis=1), np.maximum.reduce(theta, axis=1)
+        if np.isnan(lo).any():
+            raise ValueError("theta contains NaN")
+        if (lo >= self._tmin_flat).all() and (hi <= self._tmax_flat).all():
+            cols = theta                                 # in [θ_min, θ_max] already
+        else:
+            np.clip(theta, self._tmin, self._tmax, out=cols)
+        # θ < 0 takes the extension branch below, which replaces what these steps give it (finite:
+        # θ/2 > -90°), so they need no clamp at 0 (the sign of a zero, which squaring drops, aside)
+        np.multiply(cols, 0.5 * DEG2RAD, out=s2)
         np.tan(s2, out=s2)                               # sin²(θ/2) = tan²/(1 + tan²): numpy's tan is
         s2 *= s2                                         # SIMD, its sin is not (8x slower here)
-        s2 /= s2 + 1.0
-        q = s2 * self._four_ab
-        root = self._ell0_sq - q
-        np.sqrt(root, out=root)
-        root += self._ell0
-        q /= root                                        # chord shortening
+        np.add(s2, 1.0, out=tmp)
+        s2 /= tmp
+        np.multiply(s2, self._four_ab, out=q)
+        np.subtract(self._ell0_sq, q, out=tmp)
+        np.sqrt(tmp, out=tmp)
+        tmp += self._ell0
+        q /= tmp                                         # chord shortening
         q *= self._inv_rate
         q += self._u0
         _at_most(q, 1.0)                                 # never an ulp beyond 1 ...
-        np.copyto(q, 1.0, where=cols >= self._tmax)      # ... and θ_max is u = 1 exactly
-        ext = cols / self._tdiv
-        np.subtract(1.0, ext, out=ext)
-        ext *= self._u0
-        np.copyto(q, ext, where=cols < 0.0)
-        return q
+        if (hi >= self._tmax_flat).any():
+            np.greater_equal(cols, self._tmax, out=mask)
+            np.copyto(q, 1.0, where=mask)                # ... and θ_max is u = 1 exactly
+        if lo.min() < 0.0:
+            np.less(cols, 0.0, out=mask)
+            np.divide(cols, self._tdiv, out=tmp)
+            np.subtract(1.0, tmp, out=tmp)
+            tmp *= self._u0
+            np.copyto(q, tmp, where=mask)
 
-    def _columns(self, values: np.ndarray | Sequence[float], what: str) -> tuple[np.ndarray, np.ndarray]:
+    def _columns(self, values: np.ndarray | Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         arr = np.asarray(values, dtype=float)
         self._check_shape(arr)
         cols = np.ascontiguousarray(arr.reshape(-1, arr.shape[-1]).T)
         if cols is arr or np.shares_memory(cols, arr):
             cols = cols.copy()
-        if np.isnan(cols).any():
-            raise ValueError(f"{what} contains NaN")
         return arr, cols
 
     def theta_deg_of_one(self) -> Callable[[np.ndarray], np.ndarray]:
@@ -252,13 +305,11 @@ class Kinematics:
             return q
         return theta
 
-    def _own_rows(self, values: np.ndarray, what: str) -> np.ndarray:
-        """A (15, M) float copy of ``values`` to compute in, checked for shape and NaN."""
-        rows = np.array(values, dtype=float, order="C", copy=True)
+    def _float_rows(self, values: np.ndarray) -> np.ndarray:
+        """``values`` as a (15, M) float array (not copied: the rows paths only read their input)."""
+        rows = np.asarray(values, dtype=float)
         if rows.ndim != 2 or rows.shape[0] != len(self.joints):
             raise ValueError(f"expected an array of shape ({len(self.joints)}, M), got {rows.shape}")
-        if np.isnan(rows).any():
-            raise ValueError(f"{what} contains NaN")
         return rows
 
     # -- scalar tick path ---------------------------------------------------------------------

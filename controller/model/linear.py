@@ -187,6 +187,14 @@ class MixedKinematics:
             out[list(self._lin)] = np.clip(u, 0.0, 1.0)
         return out
 
+    def theta_rows_into(self, u: np.ndarray, out: np.ndarray, work: np.ndarray, mask: np.ndarray) -> None:
+        """``theta_deg_rows`` into ``out`` (``Kinematics.theta_rows_into``'s interface; allocates)."""
+        out[...] = self.theta_deg_rows(u)
+
+    def u_rows_into(self, theta_deg: np.ndarray, out: np.ndarray, work: np.ndarray, mask: np.ndarray) -> None:
+        """``u_from_theta_rows`` into ``out`` (``Kinematics.u_rows_into``'s interface; allocates)."""
+        out[...] = self.u_from_theta_rows(theta_deg)
+
     def _check_rows(self, values: np.ndarray, what: str) -> np.ndarray:
         rows = np.asarray(values, dtype=float)
         if rows.ndim != 2 or rows.shape[0] != len(self.joints):

@@ -107,6 +107,11 @@ class Pose:
     def constrain_rows(self, desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Constraints (and the dip rule's follow-up) on ``(channels, N)`` desired angles; ``active`` is (N, names)."""
         theta, active = self.constraints.apply_rows(desired)
+        self._follow_rule(theta, active)
+        return theta, active
+
+    def _follow_rule(self, theta: np.ndarray, active: np.ndarray) -> None:
+        """Step 4: where the constraints moved a ruled pip, its dip follows and the constraints run again."""
         if self._rule:
             want = self._k_rows * theta[self._pips]
             moved = np.any(want != theta[self._dips], axis=0)
@@ -116,11 +121,23 @@ class Pose:
                 again, again_active = self.constraints.apply_rows(fixed)
                 theta[:, moved] = again
                 active[moved] |= again_active
-        return theta, active
 
     def u_from_theta_rows(self, theta: np.ndarray) -> np.ndarray:
         """``(channels, N)`` angles → contractions (the exact inverse of the kinematics)."""
         return self.kinematics.u_from_theta_rows(theta)
+
+    def rows_into(self, u: np.ndarray, theta_desired: np.ndarray, theta: np.ndarray, u_out: np.ndarray,
+                  active: np.ndarray, work: np.ndarray, mask: np.ndarray) -> None:
+        """The render's pose stages on one block of ``(channels, M)`` rows ``u``: θ* (``desired_rows``),
+        θ and ``active`` (``constrain_rows``), u of θ (``u_from_theta_rows``), the same values, written
+        into the caller's arrays and computed in ``work`` ((3, channels, M) float) and ``mask``
+        ((channels, M) bool), which the render reuses block after block instead of allocating."""
+        self.kinematics.theta_rows_into(u, theta_desired, work, mask)
+        if self._rule:
+            theta_desired[self._dips] = self._k_rows * theta_desired[self._pips]
+        self.constraints.apply_rows_into(theta_desired, theta, active, work[0])
+        self._follow_rule(theta, active)
+        self.kinematics.u_rows_into(theta, u_out, work, mask)
 
     def desired_many(self, u: np.ndarray) -> np.ndarray:
         """``(N, channels)`` θ* after kinematics and the dip rule, before constraints."""

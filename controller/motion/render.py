@@ -106,20 +106,25 @@ def render(motion: Motion, pose: Pose, rate: float = 100.0, passes: int | None =
     duration = float(motion.duration)
     t = time_grid(duration * passes, rate)
     # One row per channel from sampling to u (no transposes between the stages), and the pose
-    # stages a block of samples at a time so that their temporaries stay in the CPU's cache (each
-    # sample is computed alone, so the blocks change no value). Rendered holds (N, channels) views
-    # of one buffer: one large allocation, which the OS maps with fewer (and larger) page faults
-    # than four, and which a process that renders again gets back from its heap.
+    # stages a block of samples at a time, computing in the same few work arrays for every block, so
+    # that they stay in the CPU's cache (each sample is computed alone, so the blocks change no value).
+    # Rendered holds (N, channels) views of one buffer: one large allocation, which the OS maps with
+    # fewer (and larger) page faults than four, and which a process that renders again gets back
+    # from its heap.
     channels = tuple(getattr(pose.hand, "channels", ()) or CHANNELS)
-    buffer = np.empty((4, len(channels), t.shape[0]))
+    n = t.shape[0]
+    buffer = np.empty((4, len(channels), n))
     u_desired, theta_desired, theta, u = buffer
     motion.sample_rows(motion_time(t, duration, passes), out=u_desired)
-    active = np.empty((t.shape[0], len(pose.names)), dtype=bool)
-    for start in range(0, t.shape[0], RENDER_BLOCK):
+    active = np.empty((n, len(pose.names)), dtype=bool)
+    width = min(RENDER_BLOCK, n)
+    work = np.empty((3, len(channels), width))
+    mask = np.empty((len(channels), width), dtype=bool)
+    for start in range(0, n, RENDER_BLOCK):
         block = slice(start, start + RENDER_BLOCK)
-        theta_desired[:, block] = pose.desired_rows(u_desired[:, block])
-        theta[:, block], active[block] = pose.constrain_rows(theta_desired[:, block])
-        u[:, block] = pose.u_from_theta_rows(theta[:, block])
+        m = min(RENDER_BLOCK, n - start)
+        pose.rows_into(u_desired[:, block], theta_desired[:, block], theta[:, block], u[:, block], active[block],
+                       work[:, :, :m], mask[:, :m])
     return Rendered(t, u_desired.T, theta_desired.T, theta.T, u.T, active, tuple(pose.names), channels)
 
 
