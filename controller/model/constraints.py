@@ -645,13 +645,11 @@ class Constraints:
         active[rows[new != old], d.constraint] = True
 
     def _active_many(self, orig: np.ndarray, want: np.ndarray, th: np.ndarray, active: np.ndarray) -> None:
-        # the static limits: one comparison over every joint, then only the joints beyond one
-        over = orig > self._smax_arr[:, None]
-        for j in np.flatnonzero(over.any(axis=1)).tolist():
-            active[:, 2 * j + 1] |= over[j] & (th[j] >= self.theta_max[j])
-        under = orig < self._smin_arr[:, None]
-        for j in np.flatnonzero(under.any(axis=1)).tolist():
-            active[:, 2 * j] |= under[j] & (th[j] <= self.theta_min[j])
+        # the static limits: each joint's extremes (one read-only pass), then only the joints beyond one
+        for j in np.flatnonzero(np.maximum.reduce(orig, axis=1) > self._smax_arr).tolist():
+            active[:, 2 * j + 1] |= (orig[j] > self.theta_max[j]) & (th[j] >= self.theta_max[j])
+        for j in np.flatnonzero(np.minimum.reduce(orig, axis=1) < self._smin_arr).tolist():
+            active[:, 2 * j] |= (orig[j] < self.theta_min[j]) & (th[j] <= self.theta_min[j])
         held: dict[tuple[int, bool], np.ndarray] = {}   # postures whose joint a bound held short, per side
         for b in self._bounds:
             key = (b.joint, b.upper)

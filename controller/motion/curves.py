@@ -213,7 +213,7 @@ class Segment:
         is never negative nor -0.0, so ``many``'s lower clamp of t has nothing to do); ``Track.many``
         clamps its whole row after its segments, the same values as ``many``."""
         if x[-1] > self.duration:                # sorted: only a slice that runs past the end is held
-            np.minimum(x, self.duration, out=x)
+            np.minimum(x, self.duration, x)
         self._raw_into(x, out)
 
     def _raw_in_range(self, t: np.ndarray) -> np.ndarray:
@@ -298,7 +298,18 @@ class EndpointSegment(Segment):
         return self._from_s(t / self.duration, t)
 
     def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
-        self._mix(self.w_many(np.divide(t, self.duration, out=t)), out)
+        # The sorted-slice path (Track.many calls it once per segment, ~10^3 values): w_many's steps
+        # in place with the ufuncs' positional ``out`` (cheaper per call than the keyword), then the mix.
+        np.divide(t, self.duration, t)
+        self._w_in_place(t)
+        one_minus = np.subtract(1.0, t)
+        np.multiply(one_minus, self.a, one_minus)
+        np.multiply(t, self.b, t)
+        np.add(one_minus, t, out)
+
+    def _w_in_place(self, s: np.ndarray) -> None:
+        """``s`` := ``w_many(s)``, the same steps on the same numbers."""
+        s[...] = self.w_many(s)
 
     def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         return self._mix(self.w_many(s))         # s itself or a fresh array: both ours to overwrite
@@ -331,6 +342,9 @@ class LinearTo(EndpointSegment):
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_linear(s, 0.0)
+
+    def _w_in_place(self, s: np.ndarray) -> None:
+        pass                                     # w = s
 
 
 class ExpTo(EndpointSegment):
@@ -366,6 +380,16 @@ class ExpTo(EndpointSegment):
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_exp(s, self.k, self._den_np)
 
+    def _w_in_place(self, s: np.ndarray) -> None:
+        k = self.k                               # w_exp: e^{k(s−1)}·(expm1(−ks)/den)
+        tail = np.subtract(s, 1.0)
+        np.multiply(tail, k, tail)
+        np.exp(tail, tail)
+        np.multiply(s, -k, s)
+        np.expm1(s, s)
+        np.divide(s, self._den_np, s)
+        np.multiply(tail, s, s)
+
 
 class LogTo(EndpointSegment):
     """Fast then slow (eq. 7 by its end points): ``w = ln(1 + ks)/ln(1 + k)``, ``k = duration/β``."""
@@ -394,6 +418,11 @@ class LogTo(EndpointSegment):
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_log(s, self.k, self._den_np)
 
+    def _w_in_place(self, s: np.ndarray) -> None:
+        np.multiply(s, self.k, s)                # w_log: log1p(k·s)/den
+        np.log1p(s, s)
+        np.divide(s, self._den_np, s)
+
 
 class PowerTo(EndpointSegment):
     """Power law by its end points: ``w = s^p`` (p < 1 fast then slow, p > 1 slow then fast)."""
@@ -420,6 +449,9 @@ class PowerTo(EndpointSegment):
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_power(s, self.p)
 
+    def _w_in_place(self, s: np.ndarray) -> None:
+        np.power(s, self.p, s)
+
 
 class CosineTo(EndpointSegment):
     """Cosine by its end points: ``w = (1 − cos 2πns)/2`` with ``n`` cycles.
@@ -441,6 +473,12 @@ class CosineTo(EndpointSegment):
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_cosine(s, self.cycles)
+
+    def _w_in_place(self, s: np.ndarray) -> None:
+        np.multiply(s, TWO_PI * self.cycles, s)  # w_cosine: 0.5 − 0.5·cos(2πn·s)
+        np.cos(s, s)
+        np.multiply(s, 0.5, s)
+        np.subtract(0.5, s, s)
 
     def critical_times(self) -> list[float]:
         # Extremes of cos(2πn s) at s = j/(2n); w stays within [0, 1], so the value within [a, b].
@@ -474,7 +512,9 @@ class CosineTo(EndpointSegment):
         return out
 
     def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
-        end = None if self.exact_end is None else int(np.searchsorted(t, self.duration, side="left"))
+        end = None
+        if self.exact_end is not None and t[-1] >= self.duration:
+            end = int(np.searchsorted(t, self.duration, side="left"))
         super()._raw_into(t, out)
         if end is not None:
             out[end:] = self.exact_end           # t sorted: the times at the end are a tail
@@ -502,6 +542,10 @@ class SineTo(EndpointSegment):
 
     def w_many(self, s: np.ndarray) -> np.ndarray:
         return w_sine(s, self.cycles)
+
+    def _w_in_place(self, s: np.ndarray) -> None:
+        np.multiply(s, TWO_PI * self.cycles, s)  # w_sine: sin(2πn·s)
+        np.sin(s, s)
 
     def critical_times(self) -> list[float]:
         # Extremes of sin(2πn s) at s = (1/4 + j/2)/n.
@@ -538,7 +582,9 @@ class SineTo(EndpointSegment):
         return out
 
     def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
-        end = None if self.exact_end is None else int(np.searchsorted(t, self.duration, side="left"))
+        end = None
+        if self.exact_end is not None and t[-1] >= self.duration:
+            end = int(np.searchsorted(t, self.duration, side="left"))
         super()._raw_into(t, out)
         if end is not None:
             out[end:] = self.exact_end           # t sorted: the times at the end are a tail
@@ -663,11 +709,11 @@ class Periodic(Segment):
         return self.center + self.amplitude * (np.cos(x) if self.use_cos else np.sin(x))
 
     def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
-        x = np.multiply(t, self.omega, out=t)    # raw_many's steps, in place
-        x += self.phase
-        (np.cos if self.use_cos else np.sin)(x, out=x)
-        x *= self.amplitude
-        np.add(x, self.center, out=out)
+        np.multiply(t, self.omega, t)            # raw_many's steps, in place
+        np.add(t, self.phase, t)
+        (np.cos if self.use_cos else np.sin)(t, t)
+        np.multiply(t, self.amplitude, t)
+        np.add(t, self.center, out)
 
     def critical_times(self) -> list[float]:
         # Extremes where x = omega*t + phase hits a multiple of π (cos) or π/2 + jπ (sin).
@@ -771,8 +817,8 @@ class Keyframes(Segment):
                 # x0 ≤ t ≤ the interval's end here, so s = (t − x0)/h is in [+0, 1] as rounded (rounding
                 # is monotone and h is the end minus x0 as rounded): raw_many's clamp of s has nothing to do
                 s = np.subtract(t[a:b], x0)
-                s /= h
-                out[a:b] = _hermite(s, h, y0, y1, m0, m1)
+                np.divide(s, h, s)
+                _hermite_into(s, h, y0, y1, m0, m1, out[a:b])
         out[int(np.searchsorted(t, self.xs[-1], side="left")):] = self.ys[-1]
         out[:int(np.searchsorted(t, 0.0, side="right"))] = self.ys[0]
 
@@ -789,6 +835,28 @@ def _hermite(s, h, y0, y1, m0, m1):
     r = 1.0 - s
     r2 = r * r
     return y0 * ((1.0 + 2.0 * s) * r2) + (h * m0) * (s * r2) + y1 * (s2 * (3.0 - 2.0 * s)) - (h * m1) * (s2 * r)
+
+
+def _hermite_into(s: np.ndarray, h: float, y0: float, y1: float, m0: float, m1: float, out: np.ndarray) -> None:
+    """``_hermite`` of an array ``s`` (overwritten) into ``out``: the same products and sums in the same
+    order (2·s computed once, the temporaries reused, the ufuncs' positional ``out``)."""
+    s2 = np.multiply(s, s)
+    r = np.subtract(1.0, s)
+    r2 = np.multiply(r, r)
+    two_s = np.multiply(s, 2.0)
+    first = np.add(two_s, 1.0)                   # y0·((1 + 2s)·r²)
+    np.multiply(first, r2, first)
+    np.multiply(first, y0, first)
+    np.multiply(s, r2, r2)                       # (h·m0)·(s·r²)
+    np.multiply(r2, h * m0, r2)
+    np.add(first, r2, first)
+    np.subtract(3.0, two_s, two_s)               # y1·(s²·(3 − 2s))
+    np.multiply(two_s, s2, two_s)
+    np.multiply(two_s, y1, two_s)
+    np.add(first, two_s, first)
+    np.multiply(r, s2, r)                        # (h·m1)·(s²·r)
+    np.multiply(r, h * m1, r)
+    np.subtract(first, r, out)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -66,6 +66,8 @@ class Gesture:
         self._base_arr = np.array(self.base_u, dtype=float)
         index = {c: i for i, c in enumerate(self.channels)}
         self._indexed = [(index[c], t) for c, t in self.tracks.items()]
+        written = {i for i, _ in self._indexed}
+        self._unwritten = [i for i in range(len(self.channels)) if i not in written]   # rows that hold base_u
         self._sample = self._first_sample          # the loop until the sampler is written
         self._sample_calls = 0
 
@@ -109,7 +111,8 @@ class Gesture:
         local = np.asarray(ts, dtype=float).reshape(-1) * self.speed
         if out is None:
             out = np.empty((len(self.channels), local.shape[0]))
-        out[:] = self._base_arr[:, None]
+        for i in self._unwritten:
+            out[i] = self._base_arr[i]
         ascending = bool(local.shape[0] < 2 or np.all(local[1:] >= local[:-1]))
         for i, track in self._indexed:
             track.many(local, ascending, out=out[i])

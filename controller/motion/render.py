@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 MAX_RATE_HZ = 100_000.0
 MAX_ROWS = 20_000_000       # 20 M rows x 31 columns would be a > 3 GB CSV: surely a mistake
 CLIP_TOLERANCE_DEG = 1e-6   # a constraint that moves a joint less than this did not really act
-RENDER_BLOCK = 8192         # samples per block of the pose stages (15 rows x 8192 x 8 B ≈ 1 MB temporaries)
+RENDER_BLOCK = 16384        # samples per block of the pose stages (15 rows x 16384 x 8 B ≈ 2 MB per work array)
 
 
 @dataclass
