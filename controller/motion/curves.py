@@ -213,7 +213,7 @@ class Segment:
         is never negative nor -0.0, so ``many``'s lower clamp of t has nothing to do); ``Track.many``
         clamps its whole row after its segments, the same values as ``many``."""
         if x[-1] > self.duration:                # sorted: only a slice that runs past the end is held
-            np.minimum(x, self.duration, x)
+            np.minimum(x, self.duration, out=x)
         self._raw_into(x, out)
 
     def _raw_in_range(self, t: np.ndarray) -> np.ndarray:
