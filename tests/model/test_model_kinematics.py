@@ -283,3 +283,49 @@ def test_one_joint_theta_is_the_rows_path() -> None:
         assert fast.min() >= joint.theta_min_deg and fast.max() <= joint.theta_max_deg
     with pytest.raises(ValueError, match="one joint"):
         hand.kinematics.theta_deg_of_one()
+
+
+def test_the_rows_into_paths_skip_only_steps_that_change_nothing(hand):
+    """The render's ``theta_rows_into``/``u_rows_into`` skip the input clamp and the steps for the range's
+    ends and the extension branch on a block whose per-joint extremes need none; the values are the tick
+    path's on every kind of block (work arrays left full of NaN by a 'previous block'), the ends exact."""
+    k = hand.kinematics
+    n = len(CHANNELS)
+    u0 = np.array([j.u0 for j in k.joints])[:, None]
+    tmin = np.array([j.theta_min_deg for j in k.joints])[:, None]
+    tmax = np.array([j.theta_max_deg for j in k.joints])[:, None]
+    rng = np.random.default_rng(5)
+    blocks = {
+        "flexion only": u0 + (1.0 - u0) * rng.uniform(0.0, 0.999, (n, 64)),
+        "with u = 1 and u0": np.concatenate([u0 + (1.0 - u0) * rng.uniform(0, 1, (n, 30)), np.ones((n, 1)), u0], axis=1),
+        "with extension, -0.0 and 0": np.concatenate([rng.uniform(0.0, 1.0, (n, 60)), np.full((n, 1), -0.0),
+                                                      np.zeros((n, 1))], axis=1),
+        "outside [0, 1]": rng.uniform(-0.5, 1.5, (n, 64)),
+    }
+    for what, u in blocks.items():
+        out = np.full(u.shape, np.nan)
+        k.theta_rows_into(u, out, np.full((2, *u.shape), np.nan), np.ones(u.shape, dtype=bool))
+        tick = np.array([k.theta_deg_tick(col.tolist()) for col in u.T]).T
+        assert_close(out, tick, THETA_TOL_DEG, f"u → θ, {what}")
+        ends = np.clip(u, 0.0, 1.0)
+        assert np.all(out[ends >= 1.0] == np.broadcast_to(tmax, u.shape)[ends >= 1.0]), f"{what}: u = 1 is θ_max"
+        assert np.all(out[ends <= 0.0] == np.broadcast_to(tmin, u.shape)[ends <= 0.0]), f"{what}: u = 0 is θ_min"
+        back = np.full(u.shape, np.nan)
+        k.u_rows_into(out, back, np.full((3, *u.shape), np.nan), np.zeros(u.shape, dtype=bool))
+        tick_back = np.array([k.u_from_theta_tick(col.tolist()) for col in out.T]).T
+        assert_close(back, tick_back, U_TOL, f"θ → u, {what}")
+        assert np.all(back[out >= tmax] == 1.0) and np.all(back[out <= tmin] == 0.0), f"{what}: the ends exact"
+    theta = np.concatenate([rng.uniform(-40.0, 130.0, (n, 50)), tmax, tmin, np.full((n, 1), -0.0)], axis=1)
+    back = np.empty(theta.shape)
+    k.u_rows_into(theta, back, np.full((3, *theta.shape), np.nan), np.zeros(theta.shape, dtype=bool))
+    assert_close(back, np.array([k.u_from_theta_tick(col.tolist()) for col in theta.T]).T, U_TOL, "θ → u, any angles")
+
+
+def test_the_rows_into_paths_refuse_nan(hand):
+    k = hand.kinematics
+    rows = np.full((len(CHANNELS), 5), 0.5)
+    rows[2, 3] = np.nan
+    with pytest.raises(ValueError, match="u contains NaN"):
+        k.theta_rows_into(rows, np.empty(rows.shape), np.empty((2, *rows.shape)), np.empty(rows.shape, dtype=bool))
+    with pytest.raises(ValueError, match="theta contains NaN"):
+        k.u_rows_into(rows, np.empty(rows.shape), np.empty((3, *rows.shape)), np.empty(rows.shape, dtype=bool))

@@ -255,3 +255,22 @@ def test_sorted_track_path_matches_the_unsorted_one_and_the_tick_path() -> None:
         assert_close(fast, general, U_TOL, "sorted vs general path")
         assert_close(fast, scalar, 1e-12, "sorted path vs at()")
         assert fast.min() >= 0.0 and fast.max() <= 1.0
+
+
+def test_the_in_place_shape_steps_are_w_many_and_hermite() -> None:
+    """The sorted-slice path's ``_w_in_place`` of every end-point shape and ``_hermite_into`` compute
+    what ``w_many`` and ``_hermite`` do (the same steps, in place), the ends included."""
+    s = np.concatenate([np.linspace(0.0, 1.0, 1001), [1e-300, 0.5 - 1e-16]])
+    shapes = [curves.LinearTo(0.2, 0.9, 2.0), curves.ExpTo(0.2, 0.9, 2.0, 0.4), curves.LogTo(0.9, 0.1, 2.0, 0.3),
+              curves.PowerTo(0.1, 0.8, 2.0, 0.6), curves.CosineTo(0.2, 0.7, 2.0, 1.5),
+              curves.SineTo(0.3, 0.6, 2.0, 0.75)]
+    for seg in shapes:
+        mine = s.copy()
+        seg._w_in_place(mine)
+        assert_close(mine, seg.w_many(s.copy()), U_TOL, f"{seg.shape}: w in place")
+        out = np.empty(s.shape)
+        seg._raw_into(s * seg.duration, out)
+        assert_close(out, seg.raw_many(s * seg.duration), U_TOL, f"{seg.shape}: the formula into a row")
+    out = np.empty(s.shape)
+    curves._hermite_into(s.copy(), 0.7, 0.2, 0.9, 1.5, -0.4, out)
+    assert_close(out, curves._hermite(s, 0.7, 0.2, 0.9, 1.5, -0.4), U_TOL, "hermite into")

@@ -253,3 +253,19 @@ def test_sample_many_equals_sample_row_by_row(channels: dict, speed: float) -> N
     assert many.min() >= 0.0 and many.max() <= 1.0
     order = np.argsort(ts, kind="stable")           # sorted times take the slice path
     assert np.max(np.abs(g.sample_many(ts[order]) - rows[order])) <= 1e-12
+
+
+def test_sample_rows_writes_every_row_of_its_out() -> None:
+    """``sample_rows`` into a caller's buffer: the written channels' rows from their tracks, every other
+    row the hand's open-hand u (the buffer's old contents never show)."""
+    g = parse_gesture(yamlio.loads("channels:\n  index.pip: [{shape: linear, to: 0.9, duration: 2}]\n", "g.yaml"),
+                      "g.yaml", HAND)
+    ts = np.linspace(-0.5, 2.5, 41)
+    out = np.full((len(CHANNELS), ts.size), np.nan)
+    g.sample_rows(ts, out=out)
+    pip = CHANNEL_INDEX["index.pip"]
+    assert not np.isnan(out).any()
+    for i in range(len(CHANNELS)):
+        if i != pip:
+            assert np.all(out[i] == OPEN_U0[i]), CHANNELS[i]
+    assert out[pip, 0] == OPEN_U0[pip] and out[pip, -1] == 0.9

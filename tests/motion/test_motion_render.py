@@ -137,3 +137,27 @@ def test_the_rows_paths_refuse_nan_and_the_wrong_shape(hand) -> None:
             stage(rows)
         with pytest.raises(ValueError, match="shape"):
             stage(np.zeros((4, len(CHANNELS))))
+
+
+def test_pose_rows_into_writes_what_the_stages_give(hand) -> None:
+    """``Pose.rows_into`` (render's block: θ*, θ and active, u of θ into views of the caller's buffer,
+    in reused work arrays) gives the values of desired_rows, constrain_rows and u_from_theta_rows, the
+    dip rule and its follow-up included (a motion that leaves the dips to the rule)."""
+    given = frozenset(c for c in CHANNELS if not c.endswith(".dip"))
+    pose = Pose(hand, given)
+    assert pose.ruled, "the dips should follow the rule, or this test shows less"
+    rng = np.random.default_rng(3)
+    n = 300
+    u = rng.uniform(0.0, 1.0, (len(CHANNELS), n))
+    buffer = np.full((3, len(CHANNELS), n + 7), np.nan)           # views with a row stride of their own
+    active = np.ones((n, len(pose.names)), dtype=bool)
+    work, mask = np.full((3, len(CHANNELS), n), np.nan), np.ones((len(CHANNELS), n), dtype=bool)
+    pose.rows_into(u, buffer[0, :, :n], buffer[1, :, :n], buffer[2, :, :n], active, work, mask)
+    desired = pose.desired_rows(u)
+    theta, want_active = pose.constrain_rows(desired)
+    assert want_active.any(), "the postures should meet a constraint, or this test shows less"
+    assert_close(buffer[0, :, :n], desired, THETA_TOL_DEG, "θ*")
+    assert_close(buffer[1, :, :n], theta, THETA_TOL_DEG, "θ")
+    assert_close(buffer[2, :, :n], pose.u_from_theta_rows(theta), U_TOL, "u of θ")
+    assert np.array_equal(active, want_active)
+    assert np.isnan(buffer[:, :, n:]).all(), "nothing is written beyond the views"
