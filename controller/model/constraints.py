@@ -538,7 +538,18 @@ class Constraints:
         """``apply_rows`` of float rows ``orig`` (15, N) that hold no NaN (kinematics' output), which it only
         reads, into ``th`` (15, N) and ``active`` (N, len(names)), with ``want`` (15, N) to compute in:
         the render hands the same arrays to every block. The same values as ``apply_rows``."""
-        np.clip(orig, self._smin_arr[:, None], self._smax_arr[:, None], out=want)
+        if orig.shape[1] == 0:
+            return
+        # each joint's extremes (one read-only pass) say whether the clamp to the static ranges has
+        # anything to do (a -0.0 on a bound of 0 aside, which the clamp may turn into +0.0) and which
+        # joints' static limits can be active
+        lo, hi = np.minimum.reduce(orig, axis=1), np.maximum.reduce(orig, axis=1)
+        smin = self._smin_arr
+        if not self._drags and bool(np.all((lo > smin) | ((lo == smin) & (smin != 0.0)))) \
+                and bool(np.all(hi <= self._smax_arr)):
+            want = orig                                  # only read from here on
+        else:
+            np.clip(orig, smin[:, None], self._smax_arr[:, None], out=want)
         active[...] = False
         for d in self._drags:
             self._drag_many(d, want, active)
@@ -551,7 +562,7 @@ class Constraints:
                 break
             if sweep in _PAIR_STEP_AFTER and self._pairs:
                 self._pair_step_many(want, th, rows)
-        self._active_many(orig, want, th, active)
+        self._active_many(orig, want, th, active, lo, hi)
 
     def _first_sweep_many(self, want: np.ndarray, th: np.ndarray) -> np.ndarray:
         """The first sweep over every posture (``th`` equal to ``want``), evaluating each joint's
@@ -644,11 +655,12 @@ class Constraints:
         want[d.other, rows] = new
         active[rows[new != old], d.constraint] = True
 
-    def _active_many(self, orig: np.ndarray, want: np.ndarray, th: np.ndarray, active: np.ndarray) -> None:
-        # the static limits: each joint's extremes (one read-only pass), then only the joints beyond one
-        for j in np.flatnonzero(np.maximum.reduce(orig, axis=1) > self._smax_arr).tolist():
+    def _active_many(self, orig: np.ndarray, want: np.ndarray, th: np.ndarray, active: np.ndarray,
+                     lo: np.ndarray, hi: np.ndarray) -> None:
+        # the static limits: only the joints whose extremes (``lo``, ``hi`` of ``orig``) pass one
+        for j in np.flatnonzero(hi > self._smax_arr).tolist():
             active[:, 2 * j + 1] |= (orig[j] > self.theta_max[j]) & (th[j] >= self.theta_max[j])
-        for j in np.flatnonzero(np.minimum.reduce(orig, axis=1) < self._smin_arr).tolist():
+        for j in np.flatnonzero(lo < self._smin_arr).tolist():
             active[:, 2 * j] |= (orig[j] < self.theta_min[j]) & (th[j] <= self.theta_min[j])
         held: dict[tuple[int, bool], np.ndarray] = {}   # postures whose joint a bound held short, per side
         for b in self._bounds:
