@@ -769,7 +769,7 @@ def pchip_slopes(xs: Sequence[float], ys: Sequence[float]) -> list[float]:
 class Keyframes(Segment):
     """Smooth curve through ``(t_i, u_i)`` knots; between two knots it stays between their values."""
 
-    __slots__ = ("_hs", "_ms", "_pieces", "_xs", "_ys", "ms", "xs", "ys")
+    __slots__ = ("_hs", "_ms", "_piece_rows", "_pieces", "_xs", "_ys", "ms", "xs", "ys")
     shape = "keyframes"
 
     def __init__(self, xs: Sequence[float], ys: Sequence[float]) -> None:
@@ -789,6 +789,8 @@ class Keyframes(Segment):
         xs_, ys_, ms_ = self.xs, self.ys, self.ms
         self._pieces = [(xs_[i], xs_[i + 1] - xs_[i], ys_[i], ys_[i + 1], ms_[i], ms_[i + 1])
                         for i in range(len(xs_) - 1)]
+        # the same numbers as rows (x0, h, y0, y1, h·m0, h·m1) by interval, for the sorted path
+        self._piece_rows = np.array([[x0, h, y0, y1, h * m0, h * m1] for x0, h, y0, y1, m0, m1 in self._pieces]).T
 
     def raw(self, t: float) -> float:
         if t <= 0.0:
@@ -810,15 +812,21 @@ class Keyframes(Segment):
     def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
         # t sorted: the times of each interval are a slice, evaluated with that interval's numbers
         # (raw_many's formula, without its gathers and selects)
-        cuts = [0, *np.searchsorted(t, self._xs[1:-1], side="left").tolist(), t.shape[0]]
-        for k, (x0, h, y0, y1, m0, m1) in enumerate(self._pieces):
-            a, b = cuts[k], cuts[k + 1]
-            if b > a:
-                # x0 ≤ t ≤ the interval's end here, so s = (t − x0)/h is in [+0, 1] as rounded (rounding
-                # is monotone and h is the end minus x0 as rounded): raw_many's clamp of s has nothing to do
-                s = np.subtract(t[a:b], x0)
-                np.divide(s, h, s)
-                _hermite_into(s, h, y0, y1, m0, m1, out[a:b])
+        # x0 ≤ t ≤ the interval's end there, so s = (t − x0)/h is in [+0, 1] as rounded (rounding is
+        # monotone and h is the end minus x0 as rounded): raw_many's clamp of s has nothing to do
+        if len(self._pieces) == 1:
+            x0, h, y0, y1, m0, m1 = self._pieces[0]
+            s = np.subtract(t, x0)
+            np.divide(s, h, s)
+            _hermite_into(s, h, y0, y1, m0, m1, out)
+        else:
+            # every interval at once, each sample with its interval's numbers (one repeat of the rows)
+            cuts = [0, *np.searchsorted(t, self._xs[1:-1], side="left").tolist(), t.shape[0]]
+            counts = [b - a for a, b in itertools.pairwise(cuts)]
+            x0, h, y0, y1, hm0, hm1 = np.repeat(self._piece_rows, counts, axis=1)
+            s = np.subtract(t, x0)
+            np.divide(s, h, s)
+            _hermite_terms(s, y0, y1, hm0, hm1, out)
         out[int(np.searchsorted(t, self.xs[-1], side="left")):] = self.ys[-1]
         out[:int(np.searchsorted(t, 0.0, side="right"))] = self.ys[0]
 
@@ -840,6 +848,12 @@ def _hermite(s, h, y0, y1, m0, m1):
 def _hermite_into(s: np.ndarray, h: float, y0: float, y1: float, m0: float, m1: float, out: np.ndarray) -> None:
     """``_hermite`` of an array ``s`` (overwritten) into ``out``: the same products and sums in the same
     order (2·s computed once, the temporaries reused, the ufuncs' positional ``out``)."""
+    _hermite_terms(s, y0, y1, h * m0, h * m1, out)
+
+
+def _hermite_terms(s: np.ndarray, y0: float | np.ndarray, y1: float | np.ndarray, hm0: float | np.ndarray,
+                   hm1: float | np.ndarray, out: np.ndarray) -> None:
+    """``_hermite_into`` with h·m0 and h·m1 given: numbers, or arrays of ``s``'s shape (a number per value)."""
     s2 = np.multiply(s, s)
     r = np.subtract(1.0, s)
     r2 = np.multiply(r, r)
@@ -848,14 +862,14 @@ def _hermite_into(s: np.ndarray, h: float, y0: float, y1: float, m0: float, m1: 
     np.multiply(first, r2, first)
     np.multiply(first, y0, first)
     np.multiply(s, r2, r2)                       # (h·m0)·(s·r²)
-    np.multiply(r2, h * m0, r2)
+    np.multiply(r2, hm0, r2)
     np.add(first, r2, first)
     np.subtract(3.0, two_s, two_s)               # y1·(s²·(3 − 2s))
     np.multiply(two_s, s2, two_s)
     np.multiply(two_s, y1, two_s)
     np.add(first, two_s, first)
     np.multiply(r, s2, r)                        # (h·m1)·(s²·r)
-    np.multiply(r, h * m1, r)
+    np.multiply(r, hm1, r)
     np.subtract(first, r, out)
 
 
