@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 from collections.abc import Sequence
@@ -99,11 +100,19 @@ def innermost(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argp
         parser = chosen
 
 
+def _renamed_hint(args: argparse.Namespace, unknown: Sequence[str]) -> str:
+    """A pointer for the one flag whose meaning moved: calibrate's tension limits were ``--force N,N``."""
+    if getattr(args, "command", None) == "calibrate" and getattr(args, "force", False) and \
+            re.fullmatch(r"[0-9.]+(,[0-9.]+)*", unknown[0]):
+        return f" (tension limits are --tension {unknown[0]}; --force only lets the file be replaced)"
+    return ""
+
+
 def _main(argv: Sequence[str] | None, mask: set[int]) -> int:
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:      # argparse leaves them to the top parser: say so with the subcommand's usage (exit 2)
-        innermost(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
+        innermost(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}{_renamed_hint(args, unknown)}")
     if getattr(args, "command", None) not in HANDLES_STOP_SIGNALS:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     if not getattr(args, "func", None):

@@ -94,6 +94,15 @@ def test_a_bad_flag_prints_its_subcommands_usage(capsys, argv, usage):
     assert "unrecognized arguments: --bogus" in err
 
 
+def test_calibrates_old_force_limits_point_at_tension(capsys):
+    # --force N,N once set calibrate's tension limits; it now only lets the file be replaced
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", "--force", "8,12,18", "--yes"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "unrecognized arguments: 8,12,18 (tension limits are --tension 8,12,18;" in err, err
+
+
 def _csv_writers(tmp_path: Path) -> list[Path]:
     """Every CSV the commands write (capture's: tests/teleop/test_teleop_capture.py)."""
     render, seq, rec = tmp_path / "render.csv", tmp_path / "seq.csv", tmp_path / "rec.csv"
