@@ -529,11 +529,31 @@ class Constraints:
             raise ValueError(f"expected an array of shape ({len(self.channels)}, N), got {orig.shape}")
         if np.isnan(orig).any():
             raise ValueError("theta contains NaN")
-        want = np.clip(orig, self._smin_arr[:, None], self._smax_arr[:, None])
-        active = np.zeros((orig.shape[1], len(self.names)), dtype=bool)
+        th = np.empty(orig.shape)
+        active = np.empty((orig.shape[1], len(self.names)), dtype=bool)
+        self.apply_rows_into(orig, th, active, np.empty(orig.shape))
+        return th, active
+
+    def apply_rows_into(self, orig: np.ndarray, th: np.ndarray, active: np.ndarray, want: np.ndarray) -> None:
+        """``apply_rows`` of float rows ``orig`` (15, N) that hold no NaN (kinematics' output), which it only
+        reads, into ``th`` (15, N) and ``active`` (N, len(names)), with ``want`` (15, N) to compute in:
+        the render hands the same arrays to every block. The same values as ``apply_rows``."""
+        if orig.shape[1] == 0:
+            return
+        # each joint's extremes (one read-only pass) say whether the clamp to the static ranges has
+        # anything to do (a -0.0 on a bound of 0 aside, which the clamp may turn into +0.0) and which
+        # joints' static limits can be active
+        lo, hi = np.minimum.reduce(orig, axis=1), np.maximum.reduce(orig, axis=1)
+        smin = self._smin_arr
+        if not self._drags and bool(np.all((lo > smin) | ((lo == smin) & (smin != 0.0)))) \
+                and bool(np.all(hi <= self._smax_arr)):
+            want = orig                                  # only read from here on
+        else:
+            np.clip(orig, smin[:, None], self._smax_arr[:, None], out=want)
+        active[...] = False
         for d in self._drags:
             self._drag_many(d, want, active)
-        th = want.copy()
+        np.copyto(th, want)
         rows = np.arange(orig.shape[1])
         for sweep in range(self.max_sweeps):
             change = self._first_sweep_many(want, th) if sweep == 0 else self._sweep_many(want, th, rows)
@@ -542,8 +562,7 @@ class Constraints:
                 break
             if sweep in _PAIR_STEP_AFTER and self._pairs:
                 self._pair_step_many(want, th, rows)
-        self._active_many(orig, want, th, active)
-        return th, active
+        self._active_many(orig, want, th, active, lo, hi)
 
     def _first_sweep_many(self, want: np.ndarray, th: np.ndarray) -> np.ndarray:
         """The first sweep over every posture (``th`` equal to ``want``), evaluating each joint's
@@ -636,14 +655,13 @@ class Constraints:
         want[d.other, rows] = new
         active[rows[new != old], d.constraint] = True
 
-    def _active_many(self, orig: np.ndarray, want: np.ndarray, th: np.ndarray, active: np.ndarray) -> None:
-        # the static limits: one comparison over every joint, then only the joints beyond one
-        over = orig > self._smax_arr[:, None]
-        for j in np.flatnonzero(over.any(axis=1)).tolist():
-            active[:, 2 * j + 1] |= over[j] & (th[j] >= self.theta_max[j])
-        under = orig < self._smin_arr[:, None]
-        for j in np.flatnonzero(under.any(axis=1)).tolist():
-            active[:, 2 * j] |= under[j] & (th[j] <= self.theta_min[j])
+    def _active_many(self, orig: np.ndarray, want: np.ndarray, th: np.ndarray, active: np.ndarray,
+                     lo: np.ndarray, hi: np.ndarray) -> None:
+        # the static limits: only the joints whose extremes (``lo``, ``hi`` of ``orig``) pass one
+        for j in np.flatnonzero(hi > self._smax_arr).tolist():
+            active[:, 2 * j + 1] |= (orig[j] > self.theta_max[j]) & (th[j] >= self.theta_max[j])
+        for j in np.flatnonzero(lo < self._smin_arr).tolist():
+            active[:, 2 * j] |= (orig[j] < self.theta_min[j]) & (th[j] <= self.theta_min[j])
         held: dict[tuple[int, bool], np.ndarray] = {}   # postures whose joint a bound held short, per side
         for b in self._bounds:
             key = (b.joint, b.upper)
