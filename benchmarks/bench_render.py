@@ -91,11 +91,16 @@ def pose_stages_in_blocks(pose: Pose, u_rows) -> None:
         pose.rows_into(u_rows[:, b], out[0, :, b], out[1, :, b], out[2, :, b], active[b], work[:, :, :m], mask[:, :m])
 
 
+def bench_gesture(hand_path: str | None):
+    """The hand, the 60 s gesture on all its channels, and its pose: what every render here renders."""
+    hand = load_hand(hand_path)
+    g = parse_gesture(yamlio.loads(sixty_second_gesture(hand.channels), "bench60.yaml"), "bench60.yaml", hand)
+    return hand, g, Pose(hand, g.given)
+
+
 def render_only(args: argparse.Namespace) -> None:
     """One side of ``--against``: render() alone, as one JSON line (seconds)."""
-    hand = load_hand(args.hand)
-    g = parse_gesture(yamlio.loads(sixty_second_gesture(hand.channels), "bench60.yaml"), "bench60.yaml", hand)
-    pose = Pose(hand, g.given)
+    hand, g, pose = bench_gesture(args.hand)
     c0 = time.process_time()
     render(g, pose, rate=args.rate)
     first = time.process_time() - c0
@@ -158,9 +163,7 @@ def main() -> None:
         return
 
     meter = StealMeter().start()
-    hand = load_hand(args.hand)
-    g = parse_gesture(yamlio.loads(sixty_second_gesture(hand.channels), "bench60.yaml"), "bench60.yaml", hand)
-    pose = Pose(hand, g.given)
+    hand, g, pose = bench_gesture(args.hand)
     # The first render of a process also pays for its fresh memory (page faults of ~30 MB of
     # arrays); the best of several below reuses what the process's heap keeps.
     c0 = time.process_time()
