@@ -147,10 +147,8 @@ def _play(args: argparse.Namespace, endings: Any) -> int:
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy,
                                 recorder=recorder, status=status, clock=clock)
             setup.say_nominal(args.port, sys.stderr)
-            endings.settle()   # a stop signal from the line on is the loop's: it ramps to rest on it
-            print(f"handctl: playing {motion.name} ({source.total:g} s) at {config.rate_hz:g} Hz on {what}",
-                  file=sys.stderr)
-            run_loop(loop, source, endings, outcome)
+            run_loop(loop, source, endings, outcome,
+                     start_line=f"handctl: playing {motion.name} ({source.total:g} s) at {config.rate_hz:g} Hz on {what}")
     finally:
         if recorder is not None:
             recorder.close()

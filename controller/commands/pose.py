@@ -255,10 +255,9 @@ def _hold(args: argparse.Namespace, setup: Any, joints: list[float], active: tup
                         clock=clock, out=out) as (bus, what):
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy, status=status, clock=clock)
             setup.say_nominal(args.port, sys.stderr)
-            endings.settle()   # a stop signal from the line on is the loop's: it ramps to rest on it
             hold = "until Ctrl-C" if args.hold is None else f"for {args.hold:g} s"
-            print(f"handctl: holding the posture {hold} at {config.rate_hz:g} Hz on {what}", file=sys.stderr)
-            run_loop(loop, source, endings, outcome)
+            run_loop(loop, source, endings, outcome,
+                     start_line=f"handctl: holding the posture {hold} at {config.rate_hz:g} Hz on {what}")
     finally:
         if view is not None:
             view.close()

@@ -185,10 +185,9 @@ def _teleop(args: argparse.Namespace, kind: str, where: Any, endings: Any) -> in
                     if p.enabled else "no filter")
             loop = RealtimeLoop(hand, bus, setup.mapping, config, safety=policy, recorder=recorder, status=status)
             setup.say_nominal(args.port, sys.stderr)
-            endings.settle()   # a stop signal from the line on is the loop's: it ramps to rest on it
-            print(f"handctl: teleop from {what_in} at {config.rate_hz:g} Hz on {what} ({filt}; hold "
-                  f"{1e3 * settings.hold_s:g} ms)", file=sys.stderr)
-            run_loop(loop, loop_source, endings, outcome)
+            run_loop(loop, loop_source, endings, outcome,
+                     start_line=f"handctl: teleop from {what_in} at {config.rate_hz:g} Hz on {what} ({filt}; hold "
+                                f"{1e3 * settings.hold_s:g} ms)")
     finally:
         feed.close()
         if view is not None:

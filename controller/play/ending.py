@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -146,10 +147,15 @@ class RunOutcome:
     result: LoopResult | None = None
 
 
-def run_loop(loop: RealtimeLoop, source: Source, endings: SignalEndings, outcome: RunOutcome) -> LoopResult | None:
+def run_loop(loop: RealtimeLoop, source: Source, endings: SignalEndings, outcome: RunOutcome,
+             start_line: str = "", stream: TextIO | None = None) -> LoopResult | None:
     """Run ``loop`` on ``source`` with every stop signal turned into its ramp to rest; ``outcome``
-    gets the result whichever way the run ends, for the command's report in its ``finally``."""
+    gets the result whichever way the run ends, for the command's report in its ``finally``.
+    ``start_line`` (the command's "playing ..." line) is said on ``stream`` (stderr) once the signals are
+    the run's, so a signal that follows the line always ends in the ramp it announces."""
     endings.settle()    # from here the run's own end handles every signal
+    if start_line:
+        print(start_line, file=sys.stderr if stream is None else stream)
     with endings.listen(lambda ending: loop.request_stop(ending.value)):
         try:
             outcome.result = loop.run(source)
