@@ -100,9 +100,13 @@ class Pose:
     def desired_rows(self, u: np.ndarray) -> np.ndarray:
         """``(channels, N)`` θ* after kinematics and the dip rule, before constraints."""
         theta = self.kinematics.theta_deg_rows(u)
+        self._dip_rule_rows(theta)
+        return theta
+
+    def _dip_rule_rows(self, theta: np.ndarray) -> None:
+        """The dip rule on rows, in place: each ruled dip is k times its pip."""
         if self._rule:
             theta[self._dips] = self._k_rows * theta[self._pips]
-        return theta
 
     def constrain_rows(self, desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Constraints (and the dip rule's follow-up) on ``(channels, N)`` desired angles; ``active`` is (N, names)."""
@@ -133,8 +137,7 @@ class Pose:
         into the caller's arrays and computed in ``work`` ((3, channels, M) float) and ``mask``
         ((channels, M) bool), which the render reuses block after block instead of allocating."""
         self.kinematics.theta_rows_into(u, theta_desired, work, mask)
-        if self._rule:
-            theta_desired[self._dips] = self._k_rows * theta_desired[self._pips]
+        self._dip_rule_rows(theta_desired)
         self.constraints.apply_rows_into(theta_desired, theta, active, work[0])
         self._follow_rule(theta, active)
         self.kinematics.u_rows_into(theta, u_out, work, mask)

@@ -453,14 +453,37 @@ class PowerTo(EndpointSegment):
         np.power(s, self.p, s)
 
 
-class CosineTo(EndpointSegment):
+class _ExactEnd(EndpointSegment):
+    """An end-point shape whose trigonometry misses its end value by an ulp: ``exact_end`` (or None)
+    is the value at and after ``duration``, set by the subclass."""
+
+    __slots__ = ("exact_end",)
+
+    exact_end: float | None
+
+    def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        out = super()._from_s(s, t)
+        if self.exact_end is not None:
+            out[t >= self.duration] = self.exact_end
+        return out
+
+    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
+        end = None
+        if self.exact_end is not None and t[-1] >= self.duration:
+            end = int(np.searchsorted(t, self.duration, side="left"))
+        super()._raw_into(t, out)
+        if end is not None:
+            out[end:] = self.exact_end           # t sorted: the times at the end are a tail
+
+
+class CosineTo(_ExactEnd):
     """Cosine by its end points: ``w = (1 − cos 2πns)/2`` with ``n`` cycles.
 
     ``n = 0.5`` (default) is a smooth ease-in/ease-out from ``a`` to ``b``; ``n = 1`` goes to ``b`` and
     back to ``a``; whole numbers of cycles give a back-and-forth motion that ends where it started.
     """
 
-    __slots__ = ("cycles", "exact_end", "omega")
+    __slots__ = ("cycles", "omega")
     shape = "cosine"
 
     def __init__(self, a: float, b: float, duration: float, cycles: float) -> None:
@@ -505,22 +528,8 @@ class CosineTo(EndpointSegment):
             return (1.0 - w) * a + w * b
         return raw
 
-    def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-        out = super()._from_s(s, t)
-        if self.exact_end is not None:
-            out[t >= self.duration] = self.exact_end
-        return out
 
-    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
-        end = None
-        if self.exact_end is not None and t[-1] >= self.duration:
-            end = int(np.searchsorted(t, self.duration, side="left"))
-        super()._raw_into(t, out)
-        if end is not None:
-            out[end:] = self.exact_end           # t sorted: the times at the end are a tail
-
-
-class SineTo(EndpointSegment):
+class SineTo(_ExactEnd):
     """Sine by its end points: ``w = sin 2πns`` with ``n`` cycles.
 
     ``n = 0.25`` (default) is a quarter sine, fast then slow from ``a`` to ``b``; ``n = 0.5`` goes to ``b``
@@ -528,7 +537,7 @@ class SineTo(EndpointSegment):
     [0, 1] with a load-time warning if it leaves the range).
     """
 
-    __slots__ = ("cycles", "exact_end", "omega")
+    __slots__ = ("cycles", "omega")
     shape = "sine"
 
     def __init__(self, a: float, b: float, duration: float, cycles: float) -> None:
@@ -574,20 +583,6 @@ class SineTo(EndpointSegment):
             w = sin(omega * (t / d))
             return (1.0 - w) * a + w * b
         return raw
-
-    def _from_s(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-        out = super()._from_s(s, t)
-        if self.exact_end is not None:
-            out[t >= self.duration] = self.exact_end
-        return out
-
-    def _raw_into(self, t: np.ndarray, out: np.ndarray) -> None:
-        end = None
-        if self.exact_end is not None and t[-1] >= self.duration:
-            end = int(np.searchsorted(t, self.duration, side="left"))
-        super()._raw_into(t, out)
-        if end is not None:
-            out[end:] = self.exact_end           # t sorted: the times at the end are a tail
 
 
 # --------------------------------------------------------------------------------------------------
