@@ -629,23 +629,23 @@ class _Layout:
     families: list[Family]
     t0: float
     t_end: float
-    _positions: tuple[list[int | None], list[int | None], list[int]] | None = field(
-        default=None, init=False, repr=False, compare=False)
 
     def index(self) -> tuple[list[int | None], list[int | None], list[int]]:
-        """Positions in x of each segment's b and q, and of the breakpoints (a0 is x[0]); worked out
-        once (the refinement asks at every evaluation)."""
-        if self._positions is None:
-            pos = 1
-            b_at: list[int | None] = []
-            q_at: list[int | None] = []
-            for fam in self.families:
-                b_at.append(None if fam.holds else pos)
-                pos += not fam.holds
-                q_at.append(pos if fam.has_shape else None)
-                pos += fam.has_shape
-            self._positions = b_at, q_at, list(range(pos, pos + len(self.families) - 1))
+        """Positions in x of each segment's b and q, and of the breakpoints (a0 is x[0])."""
         return self._positions
+
+    @functools.cached_property
+    def _positions(self) -> tuple[list[int | None], list[int | None], list[int]]:
+        # worked out once: the refinement asks at every evaluation
+        pos = 1
+        b_at: list[int | None] = []
+        q_at: list[int | None] = []
+        for fam in self.families:
+            b_at.append(None if fam.holds else pos)
+            pos += not fam.holds
+            q_at.append(pos if fam.has_shape else None)
+            pos += fam.has_shape
+        return b_at, q_at, list(range(pos, pos + len(self.families) - 1))
 
     def unpack(self, x: np.ndarray) -> tuple[list[float], list[float], list[float], list[float]]:
         """x → (a per segment, b per segment, q per segment, boundaries incl. both ends)."""
