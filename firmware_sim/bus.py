@@ -23,6 +23,10 @@ STALE_READ_S = 0.010    # a read first catches physics up if it is older than th
 MAX_STEP_S = 0.010      # longer gaps are integrated in sub-steps of this size
 
 
+def no_pause() -> None:
+    """A step runs through: tests, step mode, and a read's catch-up (its client waits for it)."""
+
+
 class SimBus:
     """Servos sharing one half-duplex wire."""
 
@@ -42,6 +46,7 @@ class SimBus:
         self.goal4_fast = protocol == "dynamixel" and len(goals) == 1 and next(iter(goals))[1:] == (4, True)
         self.events: deque[str] = deque(maxlen=200)
         self.observers: list[Callable[[float], None]] = []   # called after every physics step
+        self.pause: Callable[[], None] = no_pause    # between the parts of a step (the server's idle steps)
         self.line_baud: int | None = None          # the client's line speed (None = unknown: everyone listens)
         self.last_read: tuple | None = None        # the last sync read (pre-rendered after physics)
         self.reply_cache: dict = {}                # sync/fast read replies by request, with their data
@@ -148,7 +153,9 @@ class SimBus:
                 s.stuck = False
             s.motion_step(dt)
         if self.hand is not None:
+            self.pause()
             self.hand.settle(servos, now)
+            self.pause()
         inv = 1.0 / dt
         for s, q0 in zip(servos, olds, strict=False):
             s.vel = (s.q - q0) * inv

@@ -313,7 +313,10 @@ class TendonHand:
         for f in spasms:
             spasm_by_joint.setdefault(f.joint or "", []).append((f.lo_deg * DEG, f.hi_deg * DEG, f.gain))
         keys = self._group_keys
+        pause = self.bus.pause if self.bus is not None else None
         for index, g in enumerate(self.groups):
+            if index and pause is not None:
+                pause()     # each group is a solve of its own (see SimBus.pause)
             # groups share no joint or tendon: one whose shafts, torque and faults are as they were
             # when it last converged is at that equilibrium still (a finger at rest costs nothing)
             key = (self._group_shafts(g, by_id), faulted)

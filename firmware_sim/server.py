@@ -20,7 +20,7 @@ import tty
 from typing import Any
 
 from firmware_sim import dxl_codec
-from firmware_sim.bus import MIN_STEP_S, SimBus
+from firmware_sim.bus import MIN_STEP_S, SimBus, no_pause
 from firmware_sim.clock import SimClock
 from firmware_sim.control import dispatch
 from firmware_sim.faults import FaultSet
@@ -41,6 +41,8 @@ ON_TIME_SPIN_S = 0.00015   # with wire timing: wake this early for the reply tha
 WIRE_PHYSICS_LEAD_S = 0.0008   # with wire timing: step physics only while replies are due this far ahead
 FOLLOW_UP_S = 0.0005       # after a packet with no reply (a sync write), physics waits this long for the
                            # read that usually follows, so a step never holds that read up
+YIELD_COSTLY_S = 0.0002    # a yield that kept the emulator off its CPU this long: other programs are busy
+YIELD_BACKOFF_S = 1.0      # ... so idle steps run through, without yields, for this long
 PR_SET_TIMERSLACK = 29     # prctl option (Linux): how late the kernel may fire this thread's timers
 
 _SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
@@ -58,6 +60,29 @@ def tighten_timer_slack() -> bool:
         return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, 1, 0, 0, 0) == 0
     except (OSError, AttributeError):
         return False
+
+
+class StepYield:
+    """Between the parts of an idle physics step: the CPU to whatever else is ready on it first.
+
+    A pty hands bytes on through a kernel worker thread. While the client works on the other CPU
+    (it prepares its next tick while a reply is on its way), that worker can only run on this one,
+    and Linux lets it wait until the running step ends: a reply written just before a step of up
+    to 1 ms reached the client that much late. A yield between the step's parts (the servos, each
+    finger's solve) bounds that wait to one part, at one syscall when nothing else is ready. When
+    a yield hands the CPU to another program for longer than ``YIELD_COSTLY_S`` (a loaded machine,
+    where every yield could cost a time slice), steps run through again for ``YIELD_BACKOFF_S``."""
+
+    def __init__(self) -> None:
+        self.off_until = 0.0
+
+    def __call__(self) -> None:
+        start = time.monotonic()
+        if start < self.off_until:
+            return
+        os.sched_yield()
+        if time.monotonic() - start > YIELD_COSTLY_S:
+            self.off_until = start + YIELD_BACKOFF_S
 
 
 def build_bus(opts: SimOptions) -> SimBus:
@@ -348,6 +373,7 @@ class Server:
         if wire:
             tighten_timer_slack()
         hold = 0.0
+        step_yield = StepYield()
         while self.running:
             timeout = hold or IDLE_TICK_S
             hold = 0.0
@@ -385,7 +411,11 @@ class Server:
                     hold = 0.0 if wire else self._follow_up_left()   # wire timing has its own rule
                     if gap >= FORCE_STEP_S or (not hold and self._quiet_for_physics(idle)):
                         hold = 0.0
-                        bus.advance_to(now)
+                        bus.pause = step_yield
+                        try:
+                            bus.advance_to(now)
+                        finally:
+                            bus.pause = no_pause
                         if not idle.poll(0):
                             bus.prerender()
 

@@ -243,3 +243,74 @@ def test_a_finger_at_rest_is_not_solved_again_and_the_hand_is_as_a_full_solve() 
     hand.settle(bus.servos, bus.now)
     for name, value in hand.joint_angles_deg().items():
         assert value == pytest.approx(angles[name], abs=1e-6), name
+
+
+def test_an_idle_step_pauses_between_its_parts_and_a_reads_catch_up_does_not() -> None:
+    """The server's idle steps yield the CPU between the servos' motion and each finger's solve (a
+    kernel worker handing a reply on may be waiting for this CPU); a step run for a read, whose
+    client waits for it, runs through."""
+    from firmware_sim.bus import no_pause
+    from firmware_sim.options import SimOptions
+    from firmware_sim.server import build_bus
+
+    bus = build_bus(SimOptions(hand=HAND, step_mode=True))
+    hand = bus.hand
+    assert hand is not None and bus.pause is no_pause
+    for s in bus.servos:
+        s.apply_write(64, b"\x01")
+    order: list[str] = []
+    settle_group = hand._settle_group
+
+    def solving(g, *args):
+        order.append("solve")
+        return settle_group(g, *args)
+
+    hand._settle_group = solving   # type: ignore[method-assign]
+    hand.forget_equilibrium()
+    bus.pause = lambda: order.append("pause")
+    bus.advance_to(bus.t_phys + 0.004, force=True)
+    groups = len(hand.groups)
+    assert order == ["pause"] + ["solve", "pause"] * groups, order
+    order.clear()
+    bus.pause = no_pause
+    hand.forget_equilibrium()
+    bus.advance_to(bus.t_phys + 0.004, force=True)
+    assert order == ["solve"] * groups
+
+
+def test_the_step_yield_backs_off_when_a_yield_hands_the_cpu_away(monkeypatch) -> None:
+    """On a loaded machine a yield can cost a whole time slice of another program: after one such
+    yield the steps run through for YIELD_BACKOFF_S, so a busy test machine does not slow the
+    emulator's replies."""
+    import os
+    import time
+
+    from firmware_sim import server
+
+    clock = [100.0]
+    yields: list[float] = []
+    monkeypatch.setattr(time, "monotonic", lambda: clock[0])
+
+    def cheap_yield() -> None:
+        yields.append(clock[0])
+        clock[0] += 1e-6
+
+    monkeypatch.setattr(os, "sched_yield", cheap_yield)
+    step_yield = server.StepYield()
+    step_yield()
+    step_yield()
+    assert len(yields) == 2                      # cheap yields go on
+
+    def costly_yield() -> None:
+        yields.append(clock[0])
+        clock[0] += 2 * server.YIELD_COSTLY_S
+
+    monkeypatch.setattr(os, "sched_yield", costly_yield)
+    step_yield()
+    assert len(yields) == 3
+    for _ in range(5):
+        step_yield()                             # backed off: no yield
+    assert len(yields) == 3
+    clock[0] += server.YIELD_BACKOFF_S
+    step_yield()
+    assert len(yields) == 4                      # and back after the back-off
