@@ -148,14 +148,14 @@ class RunOutcome:
 
 
 def run_loop(loop: RealtimeLoop, source: Source, endings: SignalEndings, outcome: RunOutcome,
-             start_line: str = "", stream: TextIO | None = None) -> LoopResult | None:
+             start_line: str = "") -> LoopResult | None:
     """Run ``loop`` on ``source`` with every stop signal turned into its ramp to rest; ``outcome``
     gets the result whichever way the run ends, for the command's report in its ``finally``.
-    ``start_line`` (the command's "playing ..." line) is said on ``stream`` (stderr) once the signals are
-    the run's, so a signal that follows the line always ends in the ramp it announces."""
+    ``start_line`` (the command's "playing ..." line) is said on stderr once the signals are the
+    run's, so a signal that follows the line always ends in the ramp it announces."""
     endings.settle()    # from here the run's own end handles every signal
     if start_line:
-        print(start_line, file=sys.stderr if stream is None else stream)
+        print(start_line, file=sys.stderr)
     with endings.listen(lambda ending: loop.request_stop(ending.value)):
         try:
             outcome.result = loop.run(source)

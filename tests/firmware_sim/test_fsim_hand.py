@@ -245,10 +245,10 @@ def test_a_finger_at_rest_is_not_solved_again_and_the_hand_is_as_a_full_solve() 
         assert value == pytest.approx(angles[name], abs=1e-6), name
 
 
-def test_an_idle_step_pauses_between_its_parts_and_a_reads_catch_up_does_not() -> None:
-    """The server's idle steps yield the CPU between the servos' motion and each finger's solve (a
-    kernel worker handing a reply on may be waiting for this CPU); a step run for a read, whose
-    client waits for it, runs through."""
+def test_a_step_pauses_between_its_parts_and_runs_through_without_the_servers_hook() -> None:
+    """With the server's hook (its idle steps) a step pauses between the servos' motion and each
+    finger's solve (a kernel worker handing a reply on may be waiting for this CPU); without it
+    (the default, so a step run for a read, whose client waits for it) the step runs through."""
     from firmware_sim.bus import no_pause
     from firmware_sim.options import SimOptions
     from firmware_sim.server import build_bus
